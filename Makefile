@@ -1,0 +1,30 @@
+# Host-side entry points: `make sim` and `make test` on a fresh machine (Python 3.11, Node 20, npm).
+PY := .venv/bin/python
+STAMP := .venv/.setup-stamp
+
+.PHONY: setup test sim bench bench-tick clean
+
+setup: $(STAMP) node_modules/.package-lock.json
+
+$(STAMP): requirements-dev.txt
+	python3.11 -m venv .venv
+	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements-dev.txt
+	touch $(STAMP)
+
+node_modules/.package-lock.json: package.json package-lock.json
+	npm ci --silent --no-audit --no-fund
+
+test: setup
+	$(PY) -m pytest -q host_tests
+
+sim: setup
+	$(PY) -m tools.sim --commands examples/demo.txt --out out/sim --metrics out/sim/metrics.json
+
+bench: setup
+	$(PY) -m tools.bench
+
+bench-tick: setup
+	$(PY) -m tools.bench_tick
+
+clean:
+	rm -rf .venv node_modules out
