@@ -1,0 +1,321 @@
+"""Maneuvers and gaits: walk front/rear points, dualpod and crawl phase sequencers, body poses."""
+from math import cos, sin, pi, sqrt
+from trajectory import ticks_for
+
+_RAD = pi / 180
+
+# Where a foot is headed in a phase: its default (home), front or rear point.
+HOME = 0
+FRONT = 1
+REAR = 2
+DOWN = 0
+LIFT = 1
+HOLD = None
+
+
+def walk_points(default_feet, x, y, w_deg):
+    """Front and rear foot points (thesis 3.3.5.1).
+
+    Each default foot is rotated about the body centre by +w and translated by +(x, y)
+    for the front point, by -w and -(x, y) for the rear point. x forward, y left,
+    w > 0 turns left (counter-clockwise)."""
+    w = w_deg * _RAD
+    c, s = cos(w), sin(w)
+    front = []
+    rear = []
+    for p in default_feet:
+        front.append([c * p[0] - s * p[1] + x, s * p[0] + c * p[1] + y, p[2]])
+        rear.append([c * p[0] + s * p[1] - x, -s * p[0] + c * p[1] - y, p[2]])
+    return front, rear
+
+
+def rotation(yaw_deg, pitch_deg, roll_deg):
+    """R = Rz(yaw) Ry(pitch) Rx(roll) as rows (REP-103: roll about x, pitch about y)."""
+    cy, sy = cos(yaw_deg * _RAD), sin(yaw_deg * _RAD)
+    cp, sp = cos(pitch_deg * _RAD), sin(pitch_deg * _RAD)
+    cr, sr = cos(roll_deg * _RAD), sin(roll_deg * _RAD)
+    return ((cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr),
+            (sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr),
+            (-sp, cp * sr, cp * cr))
+
+
+def pose_points(default_feet, pose):
+    """Foot points in the body frame after the body moved by pose = (x, y, z, yaw, pitch, roll).
+
+    The feet stay planted at their default world points p; in the moved body frame they
+    appear at R^T (p - t)."""
+    r = rotation(pose[3], pose[4], pose[5])
+    out = []
+    for p in default_feet:
+        d0, d1, d2 = p[0] - pose[0], p[1] - pose[1], p[2] - pose[2]
+        out.append([r[0][k] * d0 + r[1][k] * d1 + r[2][k] * d2 for k in range(3)])
+    return out
+
+
+def _lerp(a, b, f):
+    return [a[k] + (b[k] - a[k]) * f for k in range(3)]
+
+
+def check_segment(kin, leg, a, b, samples=8):
+    """Reason code of the first unreachable point on the segment a -> b (ends included)."""
+    for i in range(samples + 1):
+        p = _lerp(a, b, i / samples)
+        code = kin.check_point(leg, p[0], p[1], p[2])
+        if code:
+            return code
+    return 0
+
+
+def _lifted(p, lift):
+    return [p[0], p[1], p[2] + lift]
+
+
+def check_walk(kin, home, front, rear, lift):
+    """(leg, reason code) of the first unreachable foot path of a walk, or None.
+
+    Every segment any gait may drive a foot along is checked: start, stance, swing,
+    put-down and the closing half-step."""
+    for leg in range(len(home)):
+        h, f, r = home[leg], front[leg], rear[leg]
+        hl, fl = _lifted(h, lift), _lifted(f, lift)
+        for a, b in ((h, r), (h, fl), (f, r), (r, fl), (fl, f), (r, hl), (f, hl), (hl, h),
+                     (f, h)):
+            code = check_segment(kin, leg, a, b)
+            if code:
+                return leg, code
+    return None
+
+
+# Phase tables: per leg (where, lift) or HOLD. Dualpod: thesis 3.3.4, pairs {0, 2}, {1, 3}.
+DUALPOD_PHASES = (
+    ((FRONT, LIFT), (REAR, DOWN), (FRONT, LIFT), (REAR, DOWN)),   # 0: 0,2 swing; 1,3 stance
+    ((FRONT, DOWN), (REAR, DOWN), (FRONT, DOWN), (REAR, DOWN)),   # 1: 0,2 put down
+    ((REAR, DOWN), (FRONT, LIFT), (REAR, DOWN), (FRONT, LIFT)),   # 2: 0,2 stance; 1,3 swing
+    ((REAR, DOWN), (FRONT, DOWN), (REAR, DOWN), (FRONT, DOWN)),   # 3: 1,3 put down
+)
+
+CRAWL_ORDER = (0, 2, 1, 3)  # right front, left rear, left front, right rear
+
+
+def _crawl_phases():
+    phases = []
+    for leg in CRAWL_ORDER:
+        for lift in (LIFT, DOWN):
+            phases.append(tuple((FRONT, lift) if i == leg else HOLD for i in range(4)))
+    phases.append(((REAR, DOWN),) * 4)
+    return tuple(phases)
+
+
+CRAWL_PHASES = _crawl_phases()
+
+
+class PhaseGait:
+    """Steps through a cyclic phase table; a phase starts when every foot has arrived.
+
+    Stance feet of a phase are synchronised (same tick count) so the planted feet move
+    together; swing feet move at the commanded speed."""
+
+    name = "?"
+    phases = ()
+    cycle_distance = 4  # body travel per cycle in units of the step (x, y, w)
+
+    def __init__(self, traj, home):
+        self.traj = traj
+        self.home = home
+        self.where = [HOME] * len(home)
+        self.lifted = [False] * len(home)
+        self.active = False
+        self.phase = -1
+        self.cycles = 0
+        self.cycles_done = 0
+        self.stopping = False
+        self.closing = ()
+        self.close_index = 0
+
+    def start(self, front, rear, lift, speed, cycles):
+        """Begin walking from the default stance; cycles = 0 walks until stopped."""
+        self.set_maneuver(front, rear, lift, speed)
+        self.cycles = cycles
+        self.cycles_done = 0
+        self.phase = -1
+        self.closing = ()
+        self.stopping = False
+        self.active = True
+
+    def set_maneuver(self, front, rear, lift, speed):
+        """New front/rear points; they take effect at the next phase."""
+        self.points = (self.home, front, rear)
+        self.lift = lift
+        self.speed = speed
+
+    def request_stop(self):
+        """Finish the phase, put the feet down, close the step onto the default points."""
+        self.stopping = True
+
+    def _all_down(self):
+        for v in self.lifted:
+            if v:
+                return False
+        return True
+
+    def _begin(self, table_row):
+        traj = self.traj
+        stance_ticks = 0
+        for leg in range(len(table_row)):
+            move = table_row[leg]
+            if move is not HOLD and move[1] == DOWN and not self.lifted[leg]:
+                p = self.points[move[0]][leg]
+                q = traj.pos[leg]
+                d = sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+                stance_ticks = max(stance_ticks, ticks_for(d, self.speed, traj.period))
+        for leg in range(len(table_row)):
+            move = table_row[leg]
+            if move is HOLD:
+                continue
+            p = self.points[move[0]][leg]
+            lift = self.lift if move[1] == LIFT else 0.0
+            planted = move[1] == DOWN and not self.lifted[leg]
+            traj.set_target(leg, p[0], p[1], p[2] + lift, self.speed,
+                            stance_ticks if planted else 0)
+            self.where[leg] = move[0]
+            self.lifted[leg] = move[1] == LIFT
+
+    def closing_phases(self):
+        """Phases that bring every foot home from the current (all down) state."""
+        return ()
+
+    def update(self):
+        """Call once per tick before the trajectory advances. False once the walk ended."""
+        if not self.active or not self.traj.done():
+            return self.active
+        if self.closing:
+            if self.close_index >= len(self.closing):
+                self.active = False
+                return False
+            self._begin(self.closing[self.close_index])
+            self.close_index += 1
+            return True
+        if self.phase == len(self.phases) - 1:
+            self.cycles_done += 1
+            if self.cycles and self.cycles_done >= self.cycles:
+                self.stopping = True
+        if self.stopping and self._all_down():
+            self.closing = self.closing_phases()
+            self.close_index = 0
+            return self.update()
+        self.phase = (self.phase + 1) % len(self.phases)
+        self._begin(self.phases[self.phase])
+        return True
+
+
+class Dualpod(PhaseGait):
+    """The thesis's gait: diagonal pairs swing in turn, four phases per cycle (4 steps)."""
+
+    name = "dualpod"
+    phases = DUALPOD_PHASES
+    cycle_distance = 4
+
+    def closing_phases(self):
+        # Feet at their front points take the last stance half-step home while the
+        # others swing home: this is what makes N cycles cover exactly 4 N steps.
+        down = tuple((HOME, DOWN) for _ in self.where)
+        if REAR not in self.where:
+            return (down,) if FRONT in self.where else ()
+        swing = tuple((HOME, LIFT) if w == REAR else (HOME, DOWN) for w in self.where)
+        return (swing, down)
+
+
+class Crawl(PhaseGait):
+    """One leg at a time: each leg swings to its front point, then all four push back."""
+
+    name = "crawl"
+    phases = CRAWL_PHASES
+    cycle_distance = 2
+
+    def closing_phases(self):
+        out = []
+        for leg in CRAWL_ORDER:
+            if self.where[leg] != HOME:
+                out.append(tuple((HOME, LIFT) if i == leg else HOLD for i in range(4)))
+                out.append(tuple((HOME, DOWN) if i == leg else HOLD for i in range(4)))
+        return tuple(out)
+
+
+GAITS = {"dualpod": Dualpod, "crawl": Crawl}
+
+
+class PoseMove:
+    """Moves the body to a pose with the feet planted, through rigid waypoints.
+
+    Straight foot lines between two rigid poses are not rigid in between, so the move is
+    cut into waypoints at most max_step_deg of rotation apart (feet then slide < 0.01 cm);
+    all feet of a segment arrive on the same tick."""
+
+    def __init__(self, traj, home, max_step_deg=2.0, max_step_cm=1.0):
+        self.traj = traj
+        self.home = home
+        self.max_step_deg = max_step_deg
+        self.max_step_cm = max_step_cm
+        self.current = [0.0] * 6
+        self.goal = [0.0] * 6
+        self.start_pose = [0.0] * 6
+        self.segments = 0
+        self.segment = 0
+        self.active = False
+
+    def waypoints(self, start, goal):
+        """Number of segments between two poses."""
+        n = 1
+        for k in range(6):
+            limit = self.max_step_cm if k < 3 else self.max_step_deg
+            m = abs(goal[k] - start[k]) / limit
+            if m > n:
+                n = int(m) + 1
+        return n
+
+    def start(self, goal, speed):
+        self.start_pose = list(self.current)
+        self.goal = list(goal)
+        self.speed = speed
+        self.segments = self.waypoints(self.start_pose, self.goal)
+        self.segment = 0
+        self.active = True
+
+    def update(self):
+        """Call once per tick before the trajectory advances. False once the pose is held."""
+        if not self.active or not self.traj.done():
+            return self.active
+        if self.segment >= self.segments:
+            self.active = False
+            return False
+        self.segment += 1
+        pose = _lerp6(self.start_pose, self.goal, self.segment / self.segments)
+        feet = pose_points(self.home, pose)
+        traj = self.traj
+        ticks = 0
+        for leg in range(len(feet)):
+            q, p = traj.pos[leg], feet[leg]
+            d = sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+            ticks = max(ticks, ticks_for(d, self.speed, traj.period))
+        for leg in range(len(feet)):
+            p = feet[leg]
+            traj.set_target(leg, p[0], p[1], p[2], self.speed, ticks)
+        self.current = pose
+        return True
+
+
+def _lerp6(a, b, f):
+    return [a[k] + (b[k] - a[k]) * f for k in range(6)]
+
+
+def check_pose(kin, home, start, goal, waypoints):
+    """(leg, reason code) of the first unreachable foot on the way to a pose, or None."""
+    prev = pose_points(home, start)
+    for i in range(1, waypoints + 1):
+        feet = pose_points(home, _lerp6(start, goal, i / waypoints))
+        for leg in range(len(feet)):
+            code = check_segment(kin, leg, prev[leg], feet[leg], 4)
+            if code:
+                return leg, code
+        prev = feet
+    return None

@@ -1,0 +1,117 @@
+"""Robot configuration: leg geometry, servo map, calibration and limits, with validated overrides."""
+
+# Body frame everywhere: x forward, y left, z up, origin at the body centre; cm and degrees.
+# Legs are numbered as in the thesis: 0 right front, 1 left front, 2 left rear, 3 right rear.
+# Diagonal pairs are {0, 2} and {1, 3}. Each leg lists its joints as coxa, femur, tibia.
+
+LEG_NAMES = ("right front", "left front", "left rear", "right rear")
+JOINT_NAMES = ("coxa", "femur", "tibia")
+N_LEGS = 4
+N_SERVOS = 12
+
+UNITS_PER_DEG = 1023 / 300  # RX-28: 0..1023 over 0..300 degrees, 512 = centre
+POSITION_MAX = 1023
+
+# Servo IDs per leg (coxa, femur, tibia), thesis table 3.1.
+DEFAULT_IDS = ((3, 2, 1), (9, 8, 7), (12, 11, 10), (6, 5, 4))
+# Servo value at the calibration pose, thesis table 3.2, by servo ID.
+DEFAULT_CENTRES = {1: 650, 2: 393, 3: 427, 4: 700, 5: 415, 6: 670,
+                   7: 700, 8: 420, 9: 350, 10: 720, 11: 470, 12: 650}
+# Joint angles (deg) the calibration pose stands for: coxa along its mounting yaw,
+# femur horizontal, tibia square to the femur (pointing down).
+CALIB_ANGLES_DEG = (0.0, 0.0, 90.0)
+# Servo rotation sign per joint: +1 when a growing servo value raises the joint angle.
+# The right legs are mirror images of the left ones. Check on your robot (`dir ID 1|-1`).
+DEFAULT_DIRECTIONS = ((1, -1, -1), (1, 1, 1), (1, 1, 1), (1, -1, -1))
+# Joint travel allowed around the calibration pose, degrees (low, high) per joint.
+JOINT_RANGE_DEG = ((-75.0, 75.0), (-75.0, 90.0), (-70.0, 70.0))
+
+
+def _default_limits(centre, direction, joint):
+    lo, hi = JOINT_RANGE_DEG[joint]
+    a = centre + direction * lo * UNITS_PER_DEG
+    b = centre + direction * hi * UNITS_PER_DEG
+    if a > b:
+        a, b = b, a
+    return max(0, int(a + 0.5)), min(POSITION_MAX, int(b + 0.5))
+
+
+class RobotConfig:
+    """All tunable numbers of the robot. Servo arrays are indexed leg * 3 + joint."""
+
+    def __init__(self):
+        self.l1 = 3.0  # coxa, cm (the thesis gives no lengths: a fit to its reach)
+        self.l2 = 5.5  # femur
+        self.l3 = 9.0  # tibia
+        self.hips = [[6.0, -6.0, 0.0], [6.0, 6.0, 0.0], [-6.0, 6.0, 0.0], [-6.0, -6.0, 0.0]]
+        self.hip_yaw_deg = [-45.0, 45.0, 135.0, -135.0]
+        # Thesis table 3.3 gives the default feet relative to each hip: (+-6.4, +-6.4, -9.3).
+        rel = ((6.4, -6.4, -9.3), (6.4, 6.4, -9.3), (-6.4, 6.4, -9.3), (-6.4, -6.4, -9.3))
+        self.default_feet = [[self.hips[i][k] + rel[i][k] for k in range(3)] for i in range(N_LEGS)]
+        self.servo_ids = [DEFAULT_IDS[i][j] for i in range(N_LEGS) for j in range(3)]
+        self.centres = [DEFAULT_CENTRES[s] for s in self.servo_ids]
+        self.directions = [DEFAULT_DIRECTIONS[i][j] for i in range(N_LEGS) for j in range(3)]
+        self.calib_angles_deg = list(CALIB_ANGLES_DEG)
+        self.limits_min = []
+        self.limits_max = []
+        for n in range(N_SERVOS):
+            lo, hi = _default_limits(self.centres[n], self.directions[n], n % 3)
+            self.limits_min.append(lo)
+            self.limits_max.append(hi)
+        self.tick_hz = 25
+        self.servo_baud = 57600
+        self.walk_speed = 30.0  # cm/s, foot speed of the trajectory
+        self.step_lift = 3.0    # cm, default swing height z
+        self.max_reach_margin = 0.0  # cm kept off full leg extension
+
+    @property
+    def period(self):
+        return 1.0 / self.tick_hz
+
+    def servo_index(self, servo_id):
+        """Index 0..11 of a servo ID, or -1."""
+        for n in range(N_SERVOS):
+            if self.servo_ids[n] == servo_id:
+                return n
+        return -1
+
+    def calibration(self):
+        """The per-servo calibration as plain data (for storage)."""
+        return {"centres": list(self.centres), "directions": list(self.directions),
+                "limits_min": list(self.limits_min), "limits_max": list(self.limits_max)}
+
+    def apply_calibration(self, data):
+        """Take centres/directions/limits from a dict; returns None or an error string.
+
+        Everything is checked before anything changes, so a bad dict changes nothing."""
+        new = {}
+        for key in ("centres", "directions", "limits_min", "limits_max"):
+            vals = data.get(key, getattr(self, key))
+            if not isinstance(vals, (list, tuple)) or len(vals) != N_SERVOS:
+                return "%s must list %d values" % (key, N_SERVOS)
+            for v in vals:
+                if not isinstance(v, int) or isinstance(v, bool):
+                    return "%s must be whole numbers" % key
+            new[key] = list(vals)
+        for n in range(N_SERVOS):
+            sid = self.servo_ids[n]
+            lo, hi, c = new["limits_min"][n], new["limits_max"][n], new["centres"][n]
+            if new["directions"][n] not in (1, -1):
+                return "servo %d: direction must be 1 or -1" % sid
+            if not 0 <= lo < hi <= POSITION_MAX:
+                return "servo %d: limits must satisfy 0 <= min < max <= 1023" % sid
+            if not lo <= c <= hi:
+                return "servo %d: centre %d outside its limits %d..%d" % (sid, c, lo, hi)
+        for key in new:
+            setattr(self, key, new[key])
+        return None
+
+    def apply_geometry(self, l1=None, l2=None, l3=None):
+        """Override link lengths (cm); returns None or an error string."""
+        vals = [self.l1 if l1 is None else l1, self.l2 if l2 is None else l2,
+                self.l3 if l3 is None else l3]
+        for v in vals:
+            if not (isinstance(v, (int, float)) and 0.5 <= v <= 30.0):
+                return "link lengths must be 0.5..30 cm"
+        self.l1, self.l2, self.l3 = float(vals[0]), float(vals[1]), float(vals[2])
+        return None

@@ -1,0 +1,86 @@
+"""Velocity-based straight-line foot trajectories (thesis 3.3.6), one step per control tick."""
+from math import sqrt, ceil
+
+
+def ticks_for(distance, speed, period):
+    """Ticks to cover distance at speed: ceil(S / (v T)), at least 1 for any motion."""
+    if distance <= 0.0:
+        return 0
+    # The tolerance keeps 5.0000000001 steps from becoming 6 through rounding.
+    return max(1, int(ceil(distance / (speed * period) - 1e-6)))
+
+
+class FootTrajectories:
+    """Positions of all feet (body frame, cm) moving toward their targets.
+
+    q(nT) = q((n-1)T) + v T along the line to the target; a foot within one step of
+    its target snaps onto it and is done. The step count is fixed when the target is
+    set, so a tick only adds three floats per moving foot and compares integers."""
+
+    def __init__(self, n_feet, period):
+        self.n = n_feet
+        self.period = period
+        self.pos = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
+        self.target = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
+        self.step = [[0.0, 0.0, 0.0] for _ in range(n_feet)]
+        self.left = [0] * n_feet  # ticks until arrival; 0 = done
+
+    def place(self, i, x, y, z):
+        """Put foot i at a point at once (boot, or holding a pose)."""
+        p = self.pos[i]
+        p[0], p[1], p[2] = x, y, z
+        t = self.target[i]
+        t[0], t[1], t[2] = x, y, z
+        self.left[i] = 0
+
+    def set_target(self, i, x, y, z, speed, ticks=0):
+        """Move foot i toward (x, y, z) at speed cm/s, or in exactly `ticks` ticks if > 0."""
+        p, t, st = self.pos[i], self.target[i], self.step[i]
+        t[0], t[1], t[2] = x, y, z
+        dx, dy, dz = x - p[0], y - p[1], z - p[2]
+        s = sqrt(dx * dx + dy * dy + dz * dz)
+        if s == 0.0:  # nothing to travel (or too little to measure): snap
+            p[0], p[1], p[2] = x, y, z
+            self.left[i] = 0
+            return
+        if ticks > 0:
+            n, k = ticks, 1 / ticks
+        else:
+            # Thesis: v T along the line each tick, the last (shorter) step snaps.
+            n = ticks_for(s, speed, self.period)
+            k = min(1.0, speed * self.period / s)
+        st[0], st[1], st[2] = dx * k, dy * k, dz * k
+        self.left[i] = n
+
+    def stop(self):
+        """Freeze every foot where it is now."""
+        for i in range(self.n):
+            p, t = self.pos[i], self.target[i]
+            t[0], t[1], t[2] = p[0], p[1], p[2]
+            self.left[i] = 0
+
+    def done(self):
+        for i in range(self.n):
+            if self.left[i]:
+                return False
+        return True
+
+    def advance(self):
+        """One tick. Returns a bit mask of the feet that moved."""
+        moved = 0
+        for i in range(self.n):
+            n = self.left[i]
+            if n == 0:
+                continue
+            p = self.pos[i]
+            if n == 1:
+                t = self.target[i]
+                p[0], p[1], p[2] = t[0], t[1], t[2]
+            else:
+                st = self.step[i]
+                p[0] += st[0]
+                p[1] += st[1]
+                p[2] += st[2]
+            self.left[i] = n - 1
+            moved |= 1 << i
+        return moved
