@@ -1,0 +1,192 @@
+"""tools/flash.py against a fake mpremote that keeps the board's filesystem in a temporary folder."""
+import json
+import os
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from tools import flash
+
+FAKE_MPREMOTE = textwrap.dedent("""\
+    #!{python}
+    # Fake mpremote: logs argv, serves a board filesystem from $FAKE_BOARD, answers the _mpy query with $FAKE_MPY.
+    import json, os, shutil, sys
+    board = os.environ["FAKE_BOARD"]
+    with open(os.environ["FAKE_LOG"], "a") as log:
+        log.write(json.dumps(sys.argv[1:]) + "\\n")
+    if os.environ.get("FAKE_UNPLUGGED"):
+        sys.exit("mpremote: no device found")
+    args = sys.argv[1:]
+    if args[:1] == ["connect"]:
+        args = args[2:]
+    commands = [[]]
+    for arg in args:
+        commands.append([]) if arg == "+" else commands[-1].append(arg)
+    on_board = lambda remote: os.path.join(board, remote.lstrip(":"))
+    for c in commands:
+        if c[0] == "exec" and "_mpy" in c[1]:
+            print(os.environ.get("FAKE_MPY", "7942"))  # 0x1f06: mpy v6.3, arch armv7emsp, as MicroPython 1.23+
+        elif c[0] == "exec":  # the hash listing: CPython runs the board-side script as it is
+            here = os.getcwd()
+            os.chdir(board)
+            exec(c[1], {{}})
+            os.chdir(here)
+        elif c[:2] == ["fs", "cp"]:
+            shutil.copyfile(c[2], on_board(c[3]))
+        elif c[:2] == ["fs", "rm"]:
+            os.remove(on_board(c[2]))
+        elif c[:2] == ["fs", "ls"]:
+            print("\\n".join(sorted(os.listdir(board))))
+        elif c[0] not in ("reset", "soft-reset"):
+            sys.exit("fake mpremote: unknown command %r" % c)
+    """)
+
+FIRMWARE = {"main.py": "import gait\ngait.run()\n", "gait.py": "def run():\n    return 1\n",
+            "servo.py": "ANGLE = 0.5\n"}
+
+
+@pytest.fixture
+def rig(tmp_path, monkeypatch):
+    """A fake repo (firmware/ + boards/TEST/board.py), a fake board folder and a fake mpremote."""
+    fw = tmp_path / "repo" / "firmware"
+    fw.mkdir(parents=True)
+    for name, text in FIRMWARE.items():
+        (fw / name).write_text(text)
+    (tmp_path / "repo" / "boards" / "TEST").mkdir(parents=True)
+    (tmp_path / "repo" / "boards" / "TEST" / "board.py").write_text("LED = 'PD12'\n")
+    board, log = tmp_path / "board", tmp_path / "mpremote.log"
+    board.mkdir()
+    fake = tmp_path / "fake_mpremote"
+    fake.write_text(FAKE_MPREMOTE.format(python=sys.executable))
+    fake.chmod(0o755)
+    monkeypatch.setenv("FAKE_BOARD", str(board))
+    monkeypatch.setenv("FAKE_LOG", str(log))
+
+    class Rig:
+        def __init__(self):
+            self.fw, self.board, self.log = fw, board, log
+
+        def deploy(self, *extra):
+            log.write_text("")
+            return flash.main(["--mpremote", str(fake), "--firmware-dir", str(fw), "--board", "TEST",
+                               "--build-dir", str(tmp_path / "build"), *extra])
+
+        def calls(self):
+            return [json.loads(line) for line in log.read_text().splitlines()]
+
+        def copied(self):
+            return [c[i + 2] for c in self.calls() for i, a in enumerate(c) if a == "cp"]  # the :DEST names
+
+        def files(self):
+            return {p.name: p.read_bytes() for p in board.iterdir()}
+    return Rig()
+
+
+def test_parsers_and_version_check():
+    assert flash.parse_mpy_version("7942\r\n") == (6, 3, 7)
+    assert flash.parse_mpy_version("6") == (6, 0, 0)
+    assert flash.parse_mpy_cross_version("MicroPython v1.29.0 on 2026-08-29; mpy-cross emitting mpy v6.3") == (6, 3)
+    assert flash.check_mpy(6, (6, 3)) is None
+    msg = flash.check_mpy(5, (6, 3))
+    assert "mpy v5" in msg and "mpy-cross==1.18" in msg and "--no-compile" in msg
+    assert "pip install -U mpy-cross" in flash.check_mpy(7, (6, 3))
+    assert "older than 1.12" in flash.check_mpy(0, (6, 3))
+
+
+def test_installed_mpy_cross_version():
+    assert flash.mpy_cross_version(flash.find_tool("mpy-cross", None))[0] == 6
+
+
+def test_plan_deploy_is_pure():
+    art = {"main.py": ("l/main.py", "a"), "gait.mpy": ("l/gait.mpy", "b")}
+    board = {"files": {"main.py": "a", "gait.mpy": "b"}, "deployed": ["gait.mpy", "main.py"]}
+    assert flash.plan_deploy(art, board) == [("reset",)]
+    board["files"]["gait.mpy"] = "old"
+    assert flash.plan_deploy(art, board, soft=True) == [("cp", "l/gait.mpy", "gait.mpy"), ("soft-reset",)]
+    board = {"files": {"main.py": "a", "gait.mpy": "b", "gait.py": None, "old.mpy": "c", "mine.py": "d"},
+             "deployed": ["gait.mpy", "main.py", "old.mpy"]}
+    assert flash.plan_deploy(art, board) == [("rm", "gait.py"), ("reset",)]  # a stale gait.py would shadow gait.mpy
+    assert flash.plan_deploy(art, board, clean=True) == [  # mine.py was never deployed by us: kept
+        ("rm", "gait.py"), ("rm", "old.mpy"), ("manifest", ["gait.mpy", "main.py"]), ("reset",)]
+
+
+def test_full_deploy_then_nothing_then_one_change(rig):
+    assert rig.deploy() == 0
+    files = rig.files()
+    assert set(files) == {"main.py", "gait.mpy", "servo.mpy", "board.mpy", ".deploy.json"}
+    assert files["main.py"] == FIRMWARE["main.py"].encode()
+    for name in ("gait.mpy", "servo.mpy", "board.mpy"):
+        assert files[name][:2] == b"M\x06", name  # a real .mpy, version 6
+    assert rig.calls()[-1] == ["reset"]
+    assert json.loads(files[".deploy.json"]) == ["board.mpy", "gait.mpy", "main.py", "servo.mpy"]
+
+    assert rig.deploy() == 0
+    assert rig.copied() == [] and rig.calls()[-1] == ["reset"]
+    assert rig.files() == files
+
+    (rig.fw / "servo.py").write_text("ANGLE = 0.7\n")  # same size, different content
+    assert rig.deploy() == 0
+    assert rig.copied() == [":servo.mpy"]
+    assert rig.files()["servo.mpy"] != files["servo.mpy"]
+
+
+def test_removed_file_is_kept_unless_clean(rig, capsys):
+    rig.deploy()
+    (rig.fw / "servo.py").unlink()
+    rig.deploy()
+    assert "servo.mpy" in rig.files()
+    rig.deploy("--clean")
+    assert "servo.mpy" not in rig.files() and "gait.mpy" in rig.files()
+
+
+def test_version_mismatch_is_refused(rig, monkeypatch, capsys):
+    monkeypatch.setenv("FAKE_MPY", "5")
+    assert rig.deploy() == 2
+    err = capsys.readouterr().err
+    assert "mpy v5" in err and "mpy-cross==1.18" in err and "--no-compile" in err
+    assert rig.files() == {}
+    assert rig.deploy("--assume-mpy", "6") == 0  # skips the board query
+    assert not any("_mpy" in " ".join(c) for c in rig.calls())
+
+
+def test_dry_run_changes_nothing(rig, capsys):
+    assert rig.deploy("--dry-run", "--port", "/dev/ttyACM7") == 0
+    out = capsys.readouterr().out
+    assert rig.files() == {}
+    assert all(c[:3] == ["connect", "/dev/ttyACM7", "exec"] for c in rig.calls())  # only the read-only queries
+    assert "mpy-cross" in out and "-march=armv7emsp" in out
+    assert "would run" in out and ":gait.mpy" in out and ":main.py" in out and "reset" in out
+
+
+def test_no_compile_copies_source_then_compiled_deploy_replaces_it(rig):
+    assert rig.deploy("--no-compile") == 0
+    assert {"main.py", "gait.py", "servo.py", "board.py"} <= set(rig.files())
+    assert not any(n.endswith(".mpy") for n in rig.files())
+    assert not any("_mpy" in " ".join(c) for c in rig.calls())  # source needs no version check
+    assert rig.deploy() == 0
+    assert {"gait.py", "servo.py", "board.py"}.isdisjoint(rig.files())  # they would shadow the .mpy files
+
+
+def test_missing_board_gives_hint(rig, monkeypatch, capsys):
+    monkeypatch.setenv("FAKE_UNPLUGGED", "1")
+    assert rig.deploy() == 1
+    err = capsys.readouterr().err
+    assert "no device found" in err and "--port /dev/ttyACM0" in err
+
+
+def test_missing_mpremote_and_missing_pin_map(rig, tmp_path, capsys):
+    assert flash.main(["--mpremote", str(tmp_path / "nope"), "--firmware-dir", str(rig.fw)]) == 1
+    assert "mpremote not found" in capsys.readouterr().err
+    (rig.fw.parent / "boards" / "TEST" / "board.py").unlink()
+    assert rig.deploy() == 0
+    assert "does not exist yet" in capsys.readouterr().out
+    assert "board.mpy" not in rig.files()
+
+
+def test_runs_as_module_and_script():
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    for cmd in ([sys.executable, "-m", "tools.flash", "--help"], [sys.executable, "tools/flash.py", "--help"]):
+        p = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
+        assert p.returncode == 0 and "--no-compile" in p.stdout

@@ -1,0 +1,1 @@
+"""Host-side tools: deployment, simulation, benchmarks (run as python -m tools.NAME)."""
