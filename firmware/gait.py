@@ -319,3 +319,41 @@ def check_pose(kin, home, start, goal, waypoints):
                 return leg, code
         prev = feet
     return None
+
+
+class StepHome:
+    """Recovery from a frozen stance: lifted feet go straight down, then each foot that is
+    off its default point is lifted, carried home and set down, one leg at a time."""
+
+    def __init__(self, traj, home):
+        self.traj = traj
+        self.home = home
+        self.moves = []
+        self.active = False
+
+    def start(self, lift, speed, ground_z):
+        pos, home = self.traj.pos, self.home
+        moves = []
+        down = [(leg, pos[leg][0], pos[leg][1], ground_z[leg]) for leg in range(len(home))
+                if pos[leg][2] > ground_z[leg] + 1e-6]
+        if down:
+            moves.append(down)
+        for leg in CRAWL_ORDER:
+            h = home[leg]
+            if max(abs(pos[leg][k] - h[k]) for k in range(2)) > 1e-6 or abs(pos[leg][2] - h[2]) > 1e-6:
+                moves.append([(leg, pos[leg][0], pos[leg][1], ground_z[leg] + lift)])
+                moves.append([(leg, h[0], h[1], h[2] + lift)])
+                moves.append([(leg, h[0], h[1], h[2])])
+        self.moves = moves
+        self.speed = speed
+        self.active = True
+
+    def update(self):
+        if not self.active or not self.traj.done():
+            return self.active
+        if not self.moves:
+            self.active = False
+            return False
+        for leg, x, y, z in self.moves.pop(0):
+            self.traj.set_target(leg, x, y, z, self.speed)
+        return True

@@ -1,0 +1,94 @@
+"""Board wiring: pins, UARTs, the control timer, watchdog and the main loop (STM32F4 Discovery)."""
+import gc
+import machine
+import micropython
+
+import board
+import rx28
+from compat import ticks_ms, ticks_diff, sleep_ms
+from controller import Controller, HOLD, WALK, POSE
+from robot_config import RobotConfig
+
+
+def run():
+    micropython.alloc_emergency_exception_buf(128)
+    button = machine.Pin(board.BUTTON, machine.Pin.IN, machine.Pin.PULL_DOWN)
+    if button.value():
+        print("safe mode: user button held at reset, robot not started")
+        return
+    leds = [machine.Pin(p, machine.Pin.OUT, value=0)
+            for p in (board.LED_RUN, board.LED_WALK, board.LED_FAULT, board.LED_LINK)]
+    buzzer = machine.Pin(board.BUZZER, machine.Pin.OUT, value=0)
+    de = machine.Pin(board.SERVO_DIR_PIN, machine.Pin.OUT, value=0)
+    servo_uart = machine.UART(board.SERVO_UART, board.SERVO_BAUD, timeout=0, rxbuf=256)
+    bus = rx28.Bus(servo_uart, de, board.SERVO_BAUD, flush_before_release=board.SERVO_FLUSH)
+    bt = machine.UART(board.BT_UART, board.BT_BAUD, timeout=0, rxbuf=256)
+    beep_until = [0]
+
+    def send_line(text):
+        bt.write(text)
+        bt.write(b"\r\n")
+        if text.startswith("! fault") or text.startswith("! deadman"):
+            buzzer.value(1)
+            beep_until[0] = ticks_ms() + 200
+
+    cfg = RobotConfig()
+    cfg.tick_hz = board.TICK_HZ
+    cfg.servo_baud = board.SERVO_BAUD
+    ctl = Controller(cfg, bus, send_line, ticks_ms)
+    tick = ctl.tick  # bound once: the timer must not allocate a bound method per tick
+
+    def on_timer(_t):
+        tick()
+
+    timer = machine.Timer()
+
+    def arm(hz):
+        timer.init(mode=machine.Timer.PERIODIC, period=1000 // hz, callback=on_timer)
+
+    ctl.on_rate = arm
+    wdt = machine.WDT(timeout=board.WDT_MS) if board.WDT_MS else None
+    send_line(ctl.command("torque", ("on",)))
+    arm(cfg.tick_hz)
+    rx = bytearray(64)
+    rxv = memoryview(rx)
+    last_rx = ticks_ms()
+    last_gc_tick = 0
+    pressed = False
+    try:
+        while True:
+            now = ticks_ms()
+            n = bt.readinto(rx) if bt.any() else 0
+            if n:
+                last_rx = now
+                ctl.feed(rxv[:n], now)
+            ctl.poll(now)
+            if button.value() and not pressed:
+                send_line(ctl.command("stop", ()))
+            pressed = button.value()
+            if wdt:
+                wdt.feed()
+            leds[0].value((now // 500) & 1)
+            leds[1].value(ctl.mode in (WALK, POSE))
+            leds[2].value(ctl.mode == HOLD)
+            leds[3].value(ticks_diff(now, last_rx) < 1000)
+            if beep_until[0] and ticks_diff(now, beep_until[0]) > 0:
+                buzzer.value(0)
+                beep_until[0] = 0
+            if ctl.ticks - last_gc_tick >= cfg.tick_hz:
+                # Right after a tick, once a second: the collection never delays a tick.
+                last_gc_tick = ctl.ticks
+                gc.collect()
+            sleep_ms(2)
+    except KeyboardInterrupt:
+        # Ctrl-C from mpremote or the REPL: park the robot and keep the watchdog fed from
+        # the timer, so flashing over the REPL is not cut short by a reset.
+        ctl.command("relax", ())
+        if wdt:
+            timer.init(mode=machine.Timer.PERIODIC, period=1000, callback=lambda t: wdt.feed())
+        else:
+            timer.deinit()
+        print("stopped: torque off, REPL free")
+
+
+run()
