@@ -1,0 +1,196 @@
+"""A simulated bus of RX-28 servos: parses the real instruction packets, keeps control tables, replies."""
+import random
+
+BROADCAST = 0xFE
+PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 1, 2, 3, 4, 5, 6, 0x83
+GOAL, SPEED, TORQUE_ENABLE, TORQUE_LIMIT = 30, 32, 24, 34
+PRESENT_POSITION, PRESENT_SPEED, PRESENT_LOAD, VOLTAGE, TEMPERATURE, MOVING = 36, 38, 40, 42, 43, 46
+ERR_VOLTAGE, ERR_ANGLE, ERR_OVERHEAT, ERR_RANGE, ERR_CHECKSUM, ERR_OVERLOAD, ERR_INSTRUCTION = (
+    1, 2, 4, 8, 16, 32, 64)
+READ_ONLY_FROM = 36  # present values and status: the servo owns them
+
+
+def checksum(body):
+    return (~sum(body)) & 0xFF
+
+
+def status_packet(sid, err, params=b""):
+    body = bytes([sid, len(params) + 2, err]) + bytes(params)
+    return b"\xff\xff" + body + bytes([checksum(body)])
+
+
+class SimServo:
+    """One RX-28's control table (factory defaults) and its true calibration."""
+
+    def __init__(self, sid, true_centre):
+        t = bytearray(50)
+        t[0], t[1], t[2], t[3], t[4], t[5] = 28, 0, 24, sid, 34, 250
+        t[8], t[9] = 0xFF, 0x03           # CCW angle limit 1023
+        t[11], t[12], t[13] = 80, 60, 190  # temperature limit, voltage limits
+        t[14], t[15], t[16], t[17], t[18] = 0xFF, 0x03, 2, 36, 36
+        t[26], t[27], t[28], t[29] = 1, 1, 32, 32
+        t[34], t[35] = 0xFF, 0x03          # torque limit = max torque
+        t[42], t[43] = 148, 35             # 14.8 V, 35 C
+        t[48] = 32
+        self.t = t
+        self.sid = sid
+        self.true_centre = true_centre
+        self.goal = None  # last goal position received
+        self.registered = None
+
+    def u16(self, addr):
+        return self.t[addr] | (self.t[addr + 1] << 8)
+
+    def set_u16(self, addr, value):
+        self.t[addr] = value & 0xFF
+        self.t[addr + 1] = (value >> 8) & 0xFF
+
+    def error_bits(self):
+        t, err = self.t, 0
+        if not t[12] <= t[VOLTAGE] <= t[13]:
+            err |= ERR_VOLTAGE
+        if t[TEMPERATURE] > t[11]:
+            err |= ERR_OVERHEAT
+        return err
+
+    def write(self, addr, data):
+        """Apply a WRITE; returns the error bits for the status packet."""
+        if addr + len(data) > len(self.t):
+            return ERR_RANGE
+        if addr <= GOAL < addr + len(data) and addr + len(data) >= GOAL + 2:
+            goal = data[GOAL - addr] | (data[GOAL - addr + 1] << 8)
+            if goal > 1023:
+                return ERR_RANGE
+        for i, b in enumerate(data):
+            if addr + i < READ_ONLY_FROM or addr + i in (44, 47, 48, 49):
+                self.t[addr + i] = b
+        if addr <= GOAL + 1 < addr + len(data):
+            self.goal = self.u16(GOAL)
+            self.t[TORQUE_ENABLE] = 1  # RX-28: a goal position switches the torque on
+        return 0
+
+
+class ServoBus:
+    """The servo side of the RS-485 bus: feed it what the firmware writes, get the replies.
+
+    The firmware believes each servo's centre is `cfg.centres`; the true centres can differ
+    by a seeded error (`zero_error` units), which is what a miscalibrated robot is."""
+
+    def __init__(self, ids, centres, zero_error=0, seed=0):
+        rng = random.Random(seed)
+        self.servos = {}
+        for sid, c in zip(ids, centres):
+            err = rng.randint(-zero_error, zero_error) if zero_error else 0
+            self.servos[sid] = SimServo(sid, c + err)
+        self.ids = list(ids)
+        self.buf = bytearray()
+        self.frames_ok = 0
+        self.frames_rejected = 0
+        self.sync_writes = 0
+        self.bytes_in = 0
+        self.hold_pose = None  # {sid: units} while a person holds the legs in a pose
+        self.on_sync = None    # callback after each SYNC WRITE
+
+    def true_centres(self):
+        return [self.servos[s].true_centre for s in self.ids]
+
+    def goals(self):
+        """Goal positions in servo-index order (None until received)."""
+        return [self.servos[s].goal for s in self.ids]
+
+    def present(self, sid):
+        s = self.servos[sid]
+        if self.hold_pose is not None:
+            return self.hold_pose[sid]
+        return s.goal if s.goal is not None else s.true_centre
+
+    def receive(self, data):
+        """UART peer: bytes the firmware wrote -> reply bytes (or b'')."""
+        self.bytes_in += len(data)
+        self.buf.extend(data)
+        out = b""
+        while True:
+            start = self.buf.find(b"\xff\xff")
+            if start < 0:
+                if self.buf:
+                    self.frames_rejected += 1
+                self.buf = bytearray()
+                return out
+            if start:
+                self.frames_rejected += 1  # noise before a header
+                del self.buf[:start]
+            if len(self.buf) < 4:
+                return out
+            length = self.buf[3]
+            if len(self.buf) < length + 4:
+                return out
+            pkt = bytes(self.buf[:length + 4])
+            if length < 2 or checksum(pkt[2:-1]) != pkt[-1]:
+                self.frames_rejected += 1
+                del self.buf[:2]
+                continue
+            del self.buf[:length + 4]
+            reply = self._execute(pkt[2], pkt[4], pkt[5:-1])
+            if reply is None:
+                self.frames_rejected += 1
+            else:
+                self.frames_ok += 1
+                out += reply
+
+    def _execute(self, sid, inst, params):
+        """Run one valid packet. Returns reply bytes, b'' for none, None if malformed."""
+        if inst == SYNC_WRITE:
+            if sid != BROADCAST or len(params) < 2:
+                return None
+            addr, n = params[0], params[1]
+            body = params[2:]
+            if n == 0 or len(body) % (n + 1):
+                return None
+            for i in range(0, len(body), n + 1):
+                s = self.servos.get(body[i])
+                if s is not None:
+                    s.write(addr, body[i + 1:i + 1 + n])
+            self.sync_writes += 1
+            if self.on_sync:
+                self.on_sync()
+            return b""
+        targets = list(self.servos.values()) if sid == BROADCAST else (
+            [self.servos[sid]] if sid in self.servos else [])
+        reply = b""
+        for s in targets:
+            err = s.error_bits()
+            params_out = b""
+            if inst == PING:
+                pass
+            elif inst == READ:
+                if len(params) != 2:
+                    return None
+                addr, count = params
+                self._refresh(s)
+                if addr + count > len(s.t):
+                    err |= ERR_RANGE
+                else:
+                    params_out = bytes(s.t[addr:addr + count])
+            elif inst == WRITE:
+                if len(params) < 2:
+                    return None
+                err |= s.write(params[0], params[1:])
+            elif inst == REG_WRITE:
+                s.registered = (params[0], params[1:])
+            elif inst == ACTION:
+                if s.registered:
+                    s.write(*s.registered)
+                    s.registered = None
+            elif inst == RESET:
+                pass
+            else:
+                err |= ERR_INSTRUCTION
+            # Broadcasts never reply; a unicast replies unless status return level forbids it.
+            level = s.t[16]
+            if sid != BROADCAST and (inst == PING or level == 2 or (level == 1 and inst == READ)):
+                reply += status_packet(s.sid, err, params_out)
+        return reply
+
+    def _refresh(self, s):
+        s.set_u16(PRESENT_POSITION, self.present(s.sid))
+        s.t[MOVING] = 0
