@@ -36,11 +36,12 @@ class Controller:
     """Everything the robot does, free of hardware: the board, the tests and the simulator
     drive it through tick(), feed() and poll(). Replies go out through send_line(str)."""
 
-    def __init__(self, cfg, bus, send_line, clock_ms):
+    def __init__(self, cfg, bus, send_line, clock_ms, clock_us=ticks_us):
         self.cfg = cfg
         self.bus = bus
         self.send_line = send_line
         self.clock_ms = clock_ms
+        self.clock_us = clock_us  # only times the tick (worst_tick_us)
         self.kin = ik.LegKinematics(cfg)
         self.home = cfg.default_feet
         self.traj = FootTrajectories(4, cfg.period)
@@ -87,7 +88,7 @@ class Controller:
             self.overruns += 1
             return
         self._in_tick = True
-        t0 = ticks_us()
+        t0 = self.clock_us()
         now = self.clock_ms()
         if self._last_tick_ms is not None:
             # A soft timer drops ticks silently when the schedule queue is full.
@@ -101,7 +102,7 @@ class Controller:
             self.errors += 1
             self._freeze("tick failed: %s" % type(e).__name__)
         self.ticks += 1
-        dt = ticks_diff(ticks_us(), t0)
+        dt = ticks_diff(self.clock_us(), t0)
         if dt > self.worst_tick_us:
             self.worst_tick_us = dt
         self._in_tick = False
@@ -330,7 +331,7 @@ class Controller:
     def cmd_speed(self, a):
         self.speed = a[0]
         if self.mode == WALK:
-            self.gait.speed = a[0]
+            self.gait.set_speed(a[0])
         return bt_cmd.ok("speed %s cm/s" % _fmt(a[0]))
 
     def cmd_gait(self, a):
@@ -420,7 +421,7 @@ class Controller:
         if frac is not None:
             self.key_speed = KEY_MIN_SPEED + frac * (KEY_MAX_SPEED - KEY_MIN_SPEED)
             if self.mode == WALK and self.continuous:
-                self.gait.speed = self.key_speed
+                self.gait.set_speed(self.key_speed)
             return
         if ch == "S":
             self.stop_motion()

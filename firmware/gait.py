@@ -147,6 +147,12 @@ class PhaseGait:
         self.points = (self.home, front, rear)
         self.lift = lift
         self.speed = speed
+        self._plan = {}
+
+    def set_speed(self, speed):
+        """New foot speed from the next phase on."""
+        self.speed = speed
+        self._plan = {}
 
     def request_stop(self):
         """Finish the phase, put the feet down, close the step onto the default points."""
@@ -158,6 +164,27 @@ class PhaseGait:
                 return False
         return True
 
+    def _begin_cyclic(self, phase):
+        """Start a phase of the cycle. Its foot moves are the same every cycle of a maneuver,
+        so they are computed once and replayed: no float work at the phase change."""
+        traj, plan = self.traj, self._plan.get(phase)
+        if plan is not None:
+            for leg in range(len(plan)):
+                if traj.pos[leg] != plan[leg][0]:
+                    plan = None
+                    break
+        row = self.phases[phase]
+        if plan is None:
+            self._begin(row)
+            self._plan[phase] = [traj.snapshot(leg) for leg in range(len(row))]
+            return
+        for leg in range(len(row)):
+            move = row[leg]
+            if move is not HOLD:
+                traj.resume(leg, plan[leg])
+                self.where[leg] = move[0]
+                self.lifted[leg] = move[1] == LIFT
+
     def _begin(self, table_row):
         traj = self.traj
         stance_ticks = 0
@@ -166,7 +193,8 @@ class PhaseGait:
             if move is not HOLD and move[1] == DOWN and not self.lifted[leg]:
                 p = self.points[move[0]][leg]
                 q = traj.pos[leg]
-                d = sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
+                d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+                d = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
                 stance_ticks = max(stance_ticks, ticks_for(d, self.speed, traj.period))
         for leg in range(len(table_row)):
             move = table_row[leg]
@@ -204,7 +232,7 @@ class PhaseGait:
             self.close_index = 0
             return self.update()
         self.phase = (self.phase + 1) % len(self.phases)
-        self._begin(self.phases[self.phase])
+        self._begin_cyclic(self.phase)
         return True
 
 
@@ -251,7 +279,7 @@ class PoseMove:
     cut into waypoints at most max_step_deg of rotation apart (feet then slide < 0.01 cm);
     all feet of a segment arrive on the same tick."""
 
-    def __init__(self, traj, home, max_step_deg=2.0, max_step_cm=1.0):
+    def __init__(self, traj, home, max_step_deg=3.0, max_step_cm=1.5):
         self.traj = traj
         self.home = home
         self.max_step_deg = max_step_deg

@@ -55,38 +55,55 @@ class LegKinematics:
         # units = angle * gain + offset (offset includes +0.5 so int() rounds).
         self.gain = []
         self.offset = []
+        self.cut = [y - pi for y in self.yaw]
         for n in range(12):
             g = cfg.directions[n] * (180 / pi) * (1023 / 300)
             a0 = cfg.calib_angles_deg[n % 3] * _RAD
+            if n % 3 == 0:
+                a0 += self.yaw[n // 3]  # self.ang[0] is the absolute coxa direction
             self.gain.append(g)
             self.offset.append(cfg.centres[n] - g * a0 + 0.5)
         self.ang = [0.0, 0.0, 0.0]
+        self._horiz = [[None] * 6 for _ in range(4)]
+        self._vert = [[None] * 3 for _ in range(4)]
         self._units = [0, 0, 0]
         self.lo = list(cfg.limits_min)
         self.hi = list(cfg.limits_max)
 
     def _joint_angles(self, leg, x, y, z):
         """Joint angles for a body point into self.ang; returns OK or a reach reason."""
-        px = x - self.hx[leg]
-        py = y - self.hy[leg]
-        qz = z - self.hz[leg]
-        a = sqrt(px * px + py * py)
-        r = a - self.l1
-        c2 = r * r + qz * qz
+        # Every float result is a heap object on the board. A stance foot keeps its height
+        # and a foot being set down keeps x and y, so each part is reused while its input
+        # stays the same: horizontal [x, y, a, r, r*r, coxa angle], vertical [z, qz, qz*qz].
+        h = self._horiz[leg]
+        if x != h[0] or y != h[1]:
+            px = x - self.hx[leg]
+            py = y - self.hy[leg]
+            a = sqrt(px * px + py * py)
+            r = a - self.l1
+            # The coxa angle is the absolute direction of the leg: the mounting yaw is folded
+            # into the coxa's servo offset; the angle is wrapped into (yaw - pi, yaw + pi].
+            theta = atan2(py, px)
+            if theta <= self.cut[leg]:
+                theta += _TWO_PI
+            elif theta > self.cut[leg] + _TWO_PI:
+                theta -= _TWO_PI
+            h[0], h[1], h[2] = x, y, a
+            h[3], h[4], h[5] = r, r * r, theta
+        v = self._vert[leg]
+        if z != v[0]:
+            qz = z - self.hz[leg]
+            v[0], v[1], v[2] = z, qz, qz * qz
+        c2 = h[4] + v[2]
         if not c2 == c2:
             return NOT_A_NUMBER
         if c2 > self._far2:
             return TOO_FAR
-        if c2 < self._near2 or a < 1e-3:
+        if c2 < self._near2 or h[2] < 1e-3:
             return TOO_CLOSE
-        theta = atan2(py, px) - self.yaw[leg]
-        if theta > pi:
-            theta -= _TWO_PI
-        elif theta < -pi:
-            theta += _TWO_PI
         ang = self.ang
-        ang[0] = theta
-        ang[1] = atan2(qz, r) + acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2)))
+        ang[0] = h[5]
+        ang[1] = atan2(v[1], h[3]) + acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2)))
         ang[2] = acos(clamp_unit((c2 - self._k_tibia) * self._inv_tibia_den))
         return OK
 
@@ -117,7 +134,8 @@ class LegKinematics:
         Not for the control tick (it allocates a tuple); limits are not checked."""
         if self._joint_angles(leg, x, y, z):
             return None
-        return self.ang[0], self.ang[1], self.ang[2]
+        theta = self.ang[0] - self.yaw[leg]
+        return theta, self.ang[1], self.ang[2]
 
     def fk(self, leg, theta, a1, a0):
         """Body-frame foot point (x, y, z) of leg for joint angles in radians."""
@@ -128,10 +146,13 @@ class LegKinematics:
 
     def unit_to_angle(self, n, units):
         """Joint angle (radians) a servo value stands for, servo index n (leg * 3 + joint)."""
-        return (units - self.offset[n] + 0.5) / self.gain[n]
+        a = (units - self.offset[n] + 0.5) / self.gain[n]
+        return a - self.yaw[n // 3] if n % 3 == 0 else a
 
     def angle_to_unit(self, n, angle):
         """Nearest servo value for a joint angle (radians); may be outside the limits."""
+        if n % 3 == 0:
+            angle += self.yaw[n // 3]
         return int(angle * self.gain[n] + self.offset[n])
 
     def fk_units(self, leg, u0, u1, u2):

@@ -52,6 +52,18 @@ class FootTrajectories:
         st[0], st[1], st[2] = dx * k, dy * k, dz * k
         self.left[i] = n
 
+    def snapshot(self, i):
+        """Foot i's move as plain data: (start, target, step, ticks left)."""
+        return (list(self.pos[i]), list(self.target[i]), list(self.step[i]), self.left[i])
+
+    def resume(self, i, move):
+        """Start a move recorded by snapshot() again, without recomputing it."""
+        _, t, st = move[0], move[1], move[2]
+        tt, ss = self.target[i], self.step[i]
+        tt[0], tt[1], tt[2] = t[0], t[1], t[2]
+        ss[0], ss[1], ss[2] = st[0], st[1], st[2]
+        self.left[i] = move[3]
+
     def stop(self):
         """Freeze every foot where it is now."""
         for i in range(self.n):
@@ -78,9 +90,13 @@ class FootTrajectories:
                 p[0], p[1], p[2] = t[0], t[1], t[2]
             else:
                 st = self.step[i]
-                p[0] += st[0]
-                p[1] += st[1]
-                p[2] += st[2]
+                # An axis that does not move is skipped: each float sum is a heap object.
+                if st[0]:
+                    p[0] += st[0]
+                if st[1]:
+                    p[1] += st[1]
+                if st[2]:
+                    p[2] += st[2]
             self.left[i] = n - 1
             moved |= 1 << i
         return moved
