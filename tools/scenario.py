@@ -1,0 +1,145 @@
+"""Scripted controller sessions on a fake clock; runs unchanged on CPython and MicroPython.
+
+Used by the differential tests (CPython vs the MicroPython VM must give byte-identical servo
+frames and reply lines) and by the tick benchmark (heap bytes and VM time per tick)."""
+import gc
+
+import rx28
+from compat import ticks_us, ticks_diff
+from controller import Controller
+from robot_config import RobotConfig
+
+# Each step: (seconds to run before it, bytes to send or None). Lines end in CR LF as typed.
+SCENARIOS = {
+    "walk": ((0.2, b"walk 2.5 0 0 3 30 2\r\n"), (6.0, None)),
+    "turn": ((0.2, b"walk 2 0 6 3 30 2\r\n"), (6.0, None)),
+    "rotate": ((0.2, b"walk 0 0 5 3 30 2\r\n"), (6.0, None)),
+    "pose": ((0.2, b"pose 1 -1 0.5 12 5 -4 20\r\n"), (3.0, b"stand\r\n"), (3.0, None)),
+    "stop": ((0.2, b"walk 2.5 0 0\r\n"), (0.7, b"x\r\n"), (0.2, b"stop\r\n"), (3.0, b"status\r\n"),
+             (0.1, None)),
+    "bad_input": ((0.1, b"walk 9 0 0\r\n"), (0.1, b"dance\r\n"), (0.1, b"walk 1 nan 0\r\n"),
+                  (0.1, b"pose 0 0 0 0 0\r\n"), (0.1, b"walk 6 6 0\r\n"),
+                  (0.1, b"\xff\xfe walk\r\n"), (0.1, b"W" * 90 + b"\r\n"), (0.1, b"gait trot\r\n"),
+                  (0.1, b"Speed 20\r\n"), (0.1, b"timeout 0.5\r\n"), (0.2, None)),
+    "deadman": ((0.2, b"F"), (0.5, b"F"), (3.0, None)),
+    "keys": ((0.2, b"5"), (0.1, b"G"), (1.5, b"S"), (2.0, b"L"), (1.0, b"S"), (2.0, None)),
+}
+# Benchmark scenarios: the commands that keep the robot busy while its ticks are measured
+# (the next one is sent, outside the measurement, whenever the robot is idle).
+BENCH = {
+    "standing": (),
+    "walking": (b"walk 2.5 0 0 3 30\r\n",),
+    "turning": (b"walk 2 0 6 3 30\r\n",),
+    "posing": (b"pose 1 -1 0.5 12 5 -4 10\r\n", b"pose -1 1 -0.5 -12 -5 4 10\r\n"),
+}
+
+
+class RecordingUART:
+    """Servo or Bluetooth UART that keeps what was written (or only counts it)."""
+
+    def __init__(self, keep):
+        self.keep = keep
+        self.out = []
+        self.count = 0
+
+    def write(self, buf):
+        self.count += 1
+        if self.keep:
+            self.out.append(bytes(buf))
+        return len(buf)
+
+    def any(self):
+        return 0
+
+    def readinto(self, buf):
+        return None
+
+
+class NullPin:
+    def value(self, v=None):
+        return 0
+
+
+class FakeClock:
+    def __init__(self):
+        self.ms = 0
+
+    def now(self):
+        return self.ms
+
+    def us(self):
+        return self.ms * 1000
+
+
+def make(keep_frames=True, hz=25):
+    """A stood-up controller on a fake clock with recording bus and reply list."""
+    cfg = RobotConfig()
+    cfg.tick_hz = hz
+    clock = FakeClock()
+    uart = RecordingUART(keep_frames)
+    bus = rx28.Bus(uart, NullPin(), cfg.servo_baud)
+    replies = []
+    ctl = Controller(cfg, bus, replies.append, clock.now, clock.us)
+    ctl.command("torque", ("on",))
+    return ctl, clock, uart, replies
+
+
+def advance(ctl, clock, seconds):
+    """Run the controller for simulated seconds: the main loop every 10 ms, ticks on period."""
+    period = 1000 // ctl.cfg.tick_hz
+    end = clock.ms + int(seconds * 1000)
+    while clock.ms < end:
+        clock.ms += 10 if period >= 10 else period
+        if clock.ms % period == 0:
+            ctl.tick()
+        ctl.poll(clock.ms)
+
+
+def run_scenario(name):
+    """-> (frames as hex strings, reply lines) of one scripted session."""
+    ctl, clock, uart, replies = make()
+    advance(ctl, clock, 2.2)  # stand up
+    del uart.out[:]
+    del replies[:]
+    for wait, data in SCENARIOS[name]:
+        advance(ctl, clock, wait)
+        if data is not None:
+            ctl.feed(data, clock.ms)
+    return [hexlify(f) for f in uart.out], replies
+
+
+def hexlify(b):
+    return "".join("%02x" % x for x in b)
+
+
+def bench_tick(name, hz=25, ticks=250, warmup=100):
+    """Heap bytes and clock microseconds per control tick while doing BENCH[name].
+
+    The collector is paused while measuring, so gc.mem_alloc() differences count every
+    byte the ticks allocate; command parsing between ticks is not counted."""
+    ctl, clock, uart, replies = make(keep_frames=False, hz=hz)
+    advance(ctl, clock, 2.2)
+    ctl.timeout_ms = 0  # no deadman: the scenario runs without input
+    commands = BENCH[name]
+    period = 1000 // hz
+    sent = 0
+    heap = 0
+    us = 0
+    for i in range(warmup + ticks):
+        if commands and ctl.mode == "idle":
+            ctl.feed(commands[sent % len(commands)], clock.ms)
+            sent += 1
+        clock.ms += period
+        gc.collect()
+        gc.disable()
+        a = gc.mem_alloc()
+        t0 = ticks_us()
+        ctl.tick()
+        dt = ticks_diff(ticks_us(), t0)
+        b = gc.mem_alloc()
+        gc.enable()
+        if i >= warmup:
+            heap += b - a
+            us += dt
+    return {"heap_bytes_per_tick": heap / ticks, "vm_us_per_tick": us / ticks,
+            "mode": ctl.mode, "errors": ctl.errors, "frames": uart.count}
