@@ -1,0 +1,268 @@
+"""Servo health: round-robin READ of load/voltage/temperature, fault rules with hysteresis, torque restore."""
+from compat import const
+import rx28
+from robot_config import N_SERVOS
+
+# Motion-stopping causes (fault() reports them; cleared() waits for all of them to go):
+#   "not answering"        MISS_LIMIT consecutive polls without a valid status packet
+#   "overheating 72 C"     temperature > max_temperature or the servo's overheating bit;
+#                          clears once the temperature is <= max_temperature - TEMP_HYST_C
+#                          and the bit is gone
+#   "overload"             overload bit (clears when the bit is gone)
+#   "input voltage error"  input voltage bit: outside the servo's own limits (clears with the bit)
+#   "battery low 10.6 V (min 11.0)"  voltage < min_voltage; clears at >= min + VOLT_HYST_DV
+# Reported but not stopping (warnings(), report()): "angle limit", "range", "checksum",
+# "instruction" (a rejected goal or a bad packet: the next tick rewrites everything anyway).
+MISS_LIMIT = const(3)
+TEMP_HYST_C = const(5)
+VOLT_HYST_DV = const(3)  # 0.3 V, in the servo's 0.1 V units
+HEALTH_ADDR = const(40)  # PRESENT_LOAD (2), PRESENT_VOLTAGE (1), PRESENT_TEMPERATURE (1)
+HEALTH_COUNT = const(4)
+TORQUE_LIMIT_MAX = const(1023)
+SHUTDOWN_DEFAULT = const(0x24)  # RX-28 Alarm Shutdown (18) factory value: overheating + overload
+
+_NO_ERROR = (rx28.OK, rx28.SERVO_ERROR)
+_WARN_BITS = ((rx28.ERR_ANGLE, "angle limit"), (rx28.ERR_RANGE, "range"),
+              (rx28.ERR_CHECKSUM, "checksum"), (rx28.ERR_INSTRUCTION, "instruction"))
+
+
+def _dv_text(dv):
+    return "%d.%d" % (dv // 10, dv % 10)
+
+
+def bus_reader(bus):
+    """read(sid, addr, count) -> (code, params, error) over an rx28.Bus (uses Bus._read/params).
+
+    params is the bus's own buffer (valid until the next bus call), None when nothing was read."""
+    def read(sid, addr, count):
+        c = bus._read(sid, addr, count)
+        if c == rx28.OK or c == rx28.SERVO_ERROR:
+            return c, bus.params, bus.last_error
+        return c, None, 0
+    return read
+
+
+def scan(ping, ids=None):
+    """ping(sid) -> (code, model) over ids (default 1..12) -> ([(id, model) answering], [missing ids])."""
+    found = []
+    missing = []
+    for sid in (range(1, N_SERVOS + 1) if ids is None else ids):
+        try:
+            c, model = ping(sid)
+        except Exception:  # noqa: BLE001 - a failing bus counts as no answer
+            c, model = -1, -1
+        if c == rx28.OK or c == rx28.SERVO_ERROR:
+            found.append((sid, model))
+        else:
+            missing.append(sid)
+    return found, missing
+
+
+class HealthMonitor:
+    """Health of the 12 servos from one short READ per call of poll_one(); pure logic, bus injected.
+
+    bus: a callable read(sid, addr, count) -> (code, bytes-like or None, error byte) with rx28
+    result codes, or an rx28.Bus (adapted by bus_reader). Values are None until a servo answers.
+    """
+
+    def __init__(self, cfg, bus, min_voltage=11.0, max_temperature=70, shutdown_mask=SHUTDOWN_DEFAULT):
+        self.ids = list(cfg.servo_ids)
+        self.read = bus if callable(bus) else bus_reader(bus)
+        self.config_error = self.set_limits(min_voltage, max_temperature)
+        if self.config_error:
+            self.set_limits(11.0, 70)
+        self.shutdown_mask = shutdown_mask if isinstance(shutdown_mask, int) else SHUTDOWN_DEFAULT
+        n = len(self.ids)
+        self.next = 0  # index of the servo the next poll_one() reads
+        self.polls = 0
+        self.voltage_dv = [None] * n  # 0.1 V units
+        self.temperature = [None] * n  # C
+        self.load = [None] * n  # signed %, negative = CW
+        self.error = [0] * n  # error byte of the last status packet
+        self.answered = [None] * n  # last poll got a valid reply (None: never polled)
+        self.misses = [0] * n  # consecutive polls without a valid reply
+        self.last_code = [None] * n
+        self._hot = [False] * n  # latched until the temperature falls through the hysteresis
+        self._low = [False] * n
+        self._shut = [False] * n  # saw an alarm-shutdown bit: torque limit is 0 on the servo
+
+    def set_limits(self, min_voltage, max_temperature):
+        """Change the thresholds (V, C) -> None or an error string (nothing changed then)."""
+        for v in (min_voltage, max_temperature):
+            if not isinstance(v, (int, float)) or isinstance(v, bool):
+                return "limits must be numbers"
+        if not (5.0 <= min_voltage <= 25.0 and 20 <= max_temperature <= 150):
+            return "min voltage must be 5..25 V and max temperature 20..150 C"
+        self.min_dv = int(min_voltage * 10 + 0.5)
+        self.max_temp = int(max_temperature)
+        return None
+
+    def index(self, sid):
+        for n in range(len(self.ids)):
+            if self.ids[n] == sid:
+                return n
+        return -1
+
+    def poll_one(self):
+        """READ 4 bytes from address 40 of the next servo (round-robin) and record it -> its id."""
+        n = self.next
+        self.next = (n + 1) % len(self.ids)
+        sid = self.ids[n]
+        try:
+            code, data, err = self.read(sid, HEALTH_ADDR, HEALTH_COUNT)
+        except Exception:  # noqa: BLE001 - a raising bus counts as a miss, never stops the tick
+            code, data, err = -1, None, 0
+        self._record(n, code, data, err)
+        self.polls += 1
+        return sid
+
+    def record(self, sid, code, data, err):
+        """Feed one reply (as the read callable returns it) for servo sid -> False for unknown ids."""
+        n = self.index(sid)
+        if n < 0:
+            return False
+        self._record(n, code, data, err)
+        return True
+
+    def _record(self, n, code, data, err):
+        self.last_code[n] = code
+        ok = code in _NO_ERROR and data is not None and isinstance(err, int)
+        if ok:
+            try:
+                raw_load = data[0] | (data[1] << 8)
+                dv = data[2]
+                temp = data[3]
+                ok = (isinstance(raw_load, int) and isinstance(dv, int) and isinstance(temp, int)
+                      and 0 <= err <= 255)
+            except Exception:  # noqa: BLE001 - too short or not bytes
+                ok = False
+        if not ok:
+            self.answered[n] = False
+            self.misses[n] += 1
+            return
+        self.answered[n] = True
+        self.misses[n] = 0
+        self.error[n] = err
+        self.voltage_dv[n] = dv
+        self.temperature[n] = temp
+        v = rx28.load_signed(raw_load)
+        self.load[n] = (v + 5) // 10 if v >= 0 else -((5 - v) // 10)
+        if temp > self.max_temp or err & rx28.ERR_OVERHEAT:
+            self._hot[n] = True
+        elif temp <= self.max_temp - TEMP_HYST_C:
+            self._hot[n] = False
+        if dv < self.min_dv:
+            self._low[n] = True
+        elif dv >= self.min_dv + VOLT_HYST_DV:
+            self._low[n] = False
+        if err & self.shutdown_mask:
+            self._shut[n] = True
+
+    def _stopping(self, n):
+        """Reason the servo at index n stops motion, or None."""
+        if self.misses[n] >= MISS_LIMIT:
+            return "not answering"
+        if self._hot[n]:
+            return "overheating %d C" % self.temperature[n]
+        err = self.error[n]
+        if err & rx28.ERR_OVERLOAD:
+            return "overload"
+        if err & rx28.ERR_VOLTAGE:
+            return "input voltage error"
+        if self._low[n]:
+            return "battery low %s V (min %s)" % (_dv_text(self.voltage_dv[n]), _dv_text(self.min_dv))
+        return None
+
+    def _warnings(self, n):
+        err = self.error[n]
+        return [name for bit, name in _WARN_BITS if err & bit]
+
+    def fault(self):
+        """First motion-stopping (servo_id, reason) in servo order, or None."""
+        for n in range(len(self.ids)):
+            why = self._stopping(n)
+            if why:
+                return self.ids[n], why
+        return None
+
+    def faults(self):
+        """Every motion-stopping (servo_id, reason)."""
+        out = []
+        for n in range(len(self.ids)):
+            why = self._stopping(n)
+            if why:
+                out.append((self.ids[n], why))
+        return out
+
+    def warnings(self):
+        """Non-stopping error bits of the last replies: [(servo_id, "angle limit"|"range"|...)]."""
+        out = []
+        for n in range(len(self.ids)):
+            for name in self._warnings(n):
+                out.append((self.ids[n], name))
+        return out
+
+    def cleared(self):
+        """True when no motion-stopping cause remains (hysteresis included)."""
+        return self.fault() is None
+
+    def needs_torque_restore(self):
+        """Ids that reported an alarm-shutdown bit (torque limit now 0) and still need 34 = 1023."""
+        return [self.ids[n] for n in range(len(self.ids)) if self._shut[n]]
+
+    def torque_restored(self, sid):
+        """Forget sid's pending torque restore (after writing torque limit 1023 to it)."""
+        n = self.index(sid)
+        if n >= 0:
+            self._shut[n] = False
+
+    def restore_torque(self, write_u16):
+        """Once cleared(): write torque limit 1023 to each shut-down servo -> ids still pending.
+
+        write_u16(sid, addr, value) -> (code, error) as rx28.Bus.write_u16; nothing is written
+        while a stopping cause remains."""
+        if not self.cleared():
+            return self.needs_torque_restore()
+        for sid in self.needs_torque_restore():
+            try:
+                c = write_u16(sid, rx28.TORQUE_LIMIT, TORQUE_LIMIT_MAX)[0]
+            except Exception:  # noqa: BLE001
+                c = -1
+            if c == rx28.OK or c == rx28.SERVO_ERROR:
+                self.torque_restored(sid)
+        return self.needs_torque_restore()
+
+    def line(self, n):
+        """One report line for the servo at index n."""
+        sid = self.ids[n]
+        if self.answered[n] is None:
+            return "id %d: not polled yet" % sid
+        if self.voltage_dv[n] is None:
+            return "id %d: no answer (%d misses)" % (sid, self.misses[n])
+        notes = []
+        why = self._stopping(n)
+        if why:
+            notes.append(why)
+        elif not self.answered[n]:
+            notes.append("missed %d" % self.misses[n])
+        notes.extend(self._warnings(n))
+        if self._shut[n]:
+            notes.append("torque off")
+        return "id %d: %s V %d C load %+d %% %s" % (
+            sid, _dv_text(self.voltage_dv[n]), self.temperature[n], self.load[n],
+            ", ".join(notes) if notes else "ok")
+
+    def report(self):
+        """Short lines, one per servo: "id 3: 14.8 V 35 C load +12 % ok"."""
+        return [self.line(n) for n in range(len(self.ids))]
+
+    def status(self, sid):
+        """Last readings of servo sid as a dict (None for an unknown id)."""
+        n = self.index(sid)
+        if n < 0:
+            return None
+        dv = self.voltage_dv[n]
+        return {"id": sid, "voltage": None if dv is None else dv / 10,
+                "temperature": self.temperature[n], "load": self.load[n], "error": self.error[n],
+                "answered": self.answered[n], "misses": self.misses[n],
+                "fault": self._stopping(n), "torque_off": self._shut[n]}

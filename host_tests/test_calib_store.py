@@ -1,0 +1,265 @@
+"""calib_store: round trip, atomic save and crash recovery, every bad file falls back to defaults, fuzz."""
+import json
+import os
+import zlib
+
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+import calib_store as cs
+from robot_config import RobotConfig
+from tools import mpvm
+
+DEFAULTS = RobotConfig().calibration()
+FUZZ = settings(max_examples=300, suppress_health_check=[HealthCheck.function_scoped_fixture])
+
+
+def custom_cfg():
+    cfg = RobotConfig()
+    c = cfg.calibration()
+    c["centres"] = [v + 3 for v in c["centres"]]
+    c["directions"][4] = -c["directions"][4]
+    c["limits_min"] = [v - 1 for v in c["limits_min"]]
+    assert cfg.apply_calibration(c) is None
+    return cfg
+
+
+def valid_bytes(tmp_path):
+    path = str(tmp_path / "ref.json")
+    assert cs.save(custom_cfg(), path) is None
+    with open(path, "rb") as f:
+        return f.read()
+
+
+def load_bytes(tmp_path, data, name="calib.json"):
+    path = str(tmp_path / name)
+    with open(path, "wb") as f:
+        f.write(data)
+    cfg = RobotConfig()
+    return cs.load(cfg, path), cfg
+
+
+def test_crc32_matches_zlib():
+    for data in (b"", b"a", b"123456789", bytes(range(256))):
+        assert cs.crc32(data) == zlib.crc32(data)
+    assert cs.crc32("123456789") == 0xCBF43926
+
+
+def test_round_trip(tmp_path):
+    path = str(tmp_path / "calib.json")
+    src = custom_cfg()
+    assert cs.save(src, path) is None
+    assert not os.path.exists(path + ".tmp")
+    cfg = RobotConfig()
+    status, msg = cs.load(cfg, path)
+    assert status == "saved", msg
+    assert cfg.calibration() == src.calibration() != DEFAULTS
+    doc = json.loads(open(path).read())
+    assert doc["format"] == cs.FORMAT_VERSION and doc["calib"] == src.calibration()
+
+
+def test_save_replaces_existing_file(tmp_path):
+    path = str(tmp_path / "calib.json")
+    assert cs.save(RobotConfig(), path) is None
+    assert cs.save(custom_cfg(), path) is None
+    cfg = RobotConfig()
+    assert cs.load(cfg, path)[0] == "saved"
+    assert cfg.calibration() == custom_cfg().calibration()
+
+
+def test_save_error_is_a_string(tmp_path):
+    err = cs.save(RobotConfig(), str(tmp_path / "no_such_dir" / "calib.json"))
+    assert isinstance(err, str) and err.startswith("not saved")
+
+
+def test_missing(tmp_path):
+    cfg = RobotConfig()
+    status, msg = cs.load(cfg, str(tmp_path / "calib.json"))
+    assert status == "missing" and "defaults" in msg
+    assert cfg.calibration() == DEFAULTS
+
+
+def test_crash_between_write_and_rename_loses_nothing(tmp_path):
+    path = str(tmp_path / "calib.json")
+    # what save() leaves if power fails right before os.rename: a complete .tmp, no target
+    with open(path + ".tmp", "w") as f:
+        f.write(cs._file_text(custom_cfg().calibration()))
+    cfg = RobotConfig()
+    status, msg = cs.load(cfg, path)
+    assert status == "saved" and "recovered" in msg
+    assert cfg.calibration() == custom_cfg().calibration()
+    assert os.path.exists(path) and not os.path.exists(path + ".tmp")
+    cfg2 = RobotConfig()
+    assert cs.load(cfg2, path) == ("saved", "calibration loaded from %s" % path)
+    assert cfg2.calibration() == custom_cfg().calibration()
+
+
+def test_crash_during_temp_write_keeps_old_file(tmp_path):
+    path = str(tmp_path / "calib.json")
+    assert cs.save(custom_cfg(), path) is None
+    good = cs._file_text(RobotConfig().calibration())
+    with open(path + ".tmp", "w") as f:
+        f.write(good[:len(good) // 2])  # the next save was cut short
+    cfg = RobotConfig()
+    assert cs.load(cfg, path)[0] == "saved"
+    assert cfg.calibration() == custom_cfg().calibration()
+
+
+def test_partial_tmp_without_target_is_ignored(tmp_path):
+    path = str(tmp_path / "calib.json")
+    good = cs._file_text(custom_cfg().calibration())
+    with open(path + ".tmp", "w") as f:
+        f.write(good[:-20])
+    cfg = RobotConfig()
+    status, msg = cs.load(cfg, path)
+    assert status == "missing" and "partial" in msg
+    assert cfg.calibration() == DEFAULTS
+    assert not os.path.exists(path)
+
+
+def test_every_truncation_is_partial(tmp_path):
+    good = valid_bytes(tmp_path)
+    for k in range(len(good) - 1):
+        (status, msg), cfg = load_bytes(tmp_path, good[:k])
+        assert status == "partial", (k, msg)
+        assert cfg.calibration() == DEFAULTS
+    (status, _), cfg = load_bytes(tmp_path, good[:-1])  # only the final newline lost
+    assert status == "saved" and cfg.calibration() == custom_cfg().calibration()
+
+
+def test_corrupt_files(tmp_path):
+    good = valid_bytes(tmp_path)
+    doc = json.loads(good)
+    bad_crc = dict(doc, crc32=doc["crc32"] ^ 1)
+    changed = json.loads(good)
+    changed["calib"]["centres"][0] += 1  # crc no longer matches
+    short = json.loads(good)
+    short["calib"]["centres"] = short["calib"]["centres"][:11]
+    floats = json.loads(good)
+    floats["calib"]["centres"][2] = 500.0
+    cases = [b"not json at all}\n", b"[1, 2, 3]\n", b"\x00\xff\xfe}\n",
+             (json.dumps(bad_crc) + "\n").encode(), (json.dumps(changed) + "\n").encode(),
+             (json.dumps(short) + "\n").encode(), (json.dumps(floats) + "\n").encode(),
+             b'{"crc32": 1}\n', b" " * 5000 + b"}\n"]
+    for data in cases:
+        (status, msg), cfg = load_bytes(tmp_path, data)
+        assert status in ("corrupt", "partial"), (data[:40], status, msg)
+        assert cfg.calibration() == DEFAULTS
+    (status, _), _ = load_bytes(tmp_path, (json.dumps(bad_crc) + "\n").encode())
+    assert status == "corrupt"
+
+
+def test_bad_version(tmp_path):
+    doc = json.loads(valid_bytes(tmp_path))
+    for v in (2, 0, "1", None, True):
+        (status, msg), cfg = load_bytes(tmp_path, (json.dumps(dict(doc, format=v)) + "\n").encode())
+        assert status == "bad version", (v, msg)
+        assert cfg.calibration() == DEFAULTS
+
+
+def test_out_of_range(tmp_path):
+    for key, n, value in (("centres", 0, 2000), ("directions", 3, 2), ("limits_min", 5, -1),
+                          ("limits_max", 7, 1024), ("limits_min", 1, 900)):
+        calib = RobotConfig().calibration()
+        calib[key][n] = value
+        payload = cs._payload_text(calib)
+        text = '{"format": 1, "crc32": %d, "calib": %s}\n' % (cs.crc32(payload), payload)
+        (status, msg), cfg = load_bytes(tmp_path, text.encode())
+        assert status == "out of range", (key, msg)
+        assert "servo" in msg
+        assert cfg.calibration() == DEFAULTS
+
+
+def test_failed_load_leaves_modified_cfg_untouched(tmp_path):
+    cfg = custom_cfg()
+    load_bytes(tmp_path, b"garbage")
+    path = str(tmp_path / "calib.json")
+    assert cs.load(cfg, path)[0] == "partial"
+    assert cfg.calibration() == custom_cfg().calibration()
+
+
+def test_factory(tmp_path):
+    cfg = custom_cfg()
+    assert cs.factory(cfg) is None
+    assert cfg.calibration() == DEFAULTS
+
+
+@FUZZ
+@given(st.binary(max_size=600))
+def test_fuzz_random_bytes(tmp_path, data):
+    (status, msg), cfg = load_bytes(tmp_path, data)
+    assert status in ("corrupt", "partial", "bad version", "out of range"), (status, msg)
+    assert isinstance(msg, str)
+    assert cfg.calibration() == DEFAULTS
+
+
+@FUZZ
+@given(st.data())
+def test_fuzz_flipped_and_truncated(tmp_path, data):
+    good = bytearray(valid_bytes(tmp_path))
+    for _ in range(data.draw(st.integers(1, 3))):
+        i = data.draw(st.integers(0, len(good) - 1))
+        good[i] = data.draw(st.integers(0, 255))
+    if data.draw(st.booleans()):
+        good = good[:data.draw(st.integers(0, len(good)))]
+    (status, msg), cfg = load_bytes(tmp_path, bytes(good))
+    assert isinstance(msg, str)
+    # never applies anything but exactly what was saved
+    if status == "saved":
+        assert cfg.calibration() == custom_cfg().calibration()
+    else:
+        assert status in ("corrupt", "partial", "bad version", "out of range"), status
+        assert cfg.calibration() == DEFAULTS
+
+
+@FUZZ
+@given(st.binary(max_size=400), st.booleans())
+def test_fuzz_tmp_recovery(tmp_path, data, with_good_tmp):
+    path = str(tmp_path / "calib.json")
+    for p in (path, path + ".tmp"):
+        if os.path.exists(p):
+            os.remove(p)
+    with open(path + ".tmp", "wb") as f:
+        f.write(cs._file_text(custom_cfg().calibration()).encode() if with_good_tmp else data)
+    cfg = RobotConfig()
+    status, msg = cs.load(cfg, path)
+    if with_good_tmp:
+        assert status == "saved" and cfg.calibration() == custom_cfg().calibration()
+    else:
+        assert status == "missing", msg
+        assert cfg.calibration() == DEFAULTS
+
+
+def test_under_micropython():
+    if not mpvm.available():
+        pytest.fail(mpvm.SETUP_HINT)
+    res = mpvm.run_json(
+        "import json, os, calib_store as cs\n"
+        "from robot_config import RobotConfig\n"
+        "P = '/tmp_calib.json'\n"
+        "cfg = RobotConfig(); cfg.centres[0] += 3\n"
+        "out = {'missing': cs.load(RobotConfig(), P)[0], 'save': cs.save(cfg, P)}\n"
+        "out['save2'] = cs.save(cfg, P)\n"  # rename over an existing file
+        "c2 = RobotConfig(); out['load'] = cs.load(c2, P)[0]; out['c0'] = c2.centres[0]\n"
+        "text = open(P).read()\n"
+        "out['crc_ok'] = json.loads(text)['crc32']\n"
+        "f = open(P, 'w'); f.write(text[:100]); f.close()\n"
+        "out['partial'] = cs.load(RobotConfig(), P)[0]\n"
+        "f = open(P, 'wb'); f.write(bytes([0xff, 0xfe, 0x7b]) + b'}\\n'); f.close()\n"
+        "out['binary'] = cs.load(RobotConfig(), P)[0]\n"
+        "os.remove(P)\n"
+        "f = open(P + '.tmp', 'w'); f.write(text); f.close()\n"
+        "c3 = RobotConfig(); out['recover'] = cs.load(c3, P)[0]; out['c3'] = c3.centres[0]\n"
+        "out['files'] = sorted(n for n in os.listdir('/') if n.startswith('tmp_calib'))\n"
+        "out['factory'] = cs.factory(c3); out['c3f'] = c3.centres[0]\n"
+        "print(json.dumps(out))\n")
+    default0 = RobotConfig().centres[0]
+    assert res["missing"] == "missing" and res["save"] is None and res["save2"] is None
+    assert res["load"] == "saved" and res["c0"] == default0 + 3
+    cfg = RobotConfig()
+    cfg.centres[0] += 3
+    assert res["crc_ok"] == zlib.crc32(cs._payload_text(cfg.calibration()).encode())
+    assert res["partial"] == "partial" and res["binary"] == "corrupt"
+    assert res["recover"] == "saved" and res["c3"] == default0 + 3
+    assert res["files"] == ["tmp_calib.json"]
+    assert res["factory"] is None and res["c3f"] == default0
