@@ -3,6 +3,7 @@ import gait
 import ik
 import rx28
 import bt_cmd
+from calibration import CalibrationCommands, MANUAL
 from robot_config import LEG_NAMES
 from trajectory import FootTrajectories
 from compat import ticks_us, ticks_diff
@@ -23,6 +24,7 @@ KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
 KEY_MAX_SPEED = 60.0       # cm/s at key speed q
 COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
 RATES = (25, 50, 100)
+FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 16)
 
 
 def _fmt(v):
@@ -57,7 +59,7 @@ class Controller:
         self.pending_walk = None  # walk queued behind a stop in progress
         self.frame = rx28.SyncPositionFrame(cfg.servo_ids)
         self.units = [0] * 12
-        self.reader = bt_cmd.CommandReader()
+        self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 1)
         self.speed = cfg.walk_speed
         self.key_speed = 30.0
         self.timeout_ms = 1000
@@ -78,6 +80,9 @@ class Controller:
         self._in_tick = False
         self._last_tick_ms = None
         self.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), cfg.servo_baud)
+        self.health = None        # a health.HealthMonitor, read one servo per tick
+        self.health_fault = None  # latched (servo id, reason) until the cause is gone
+        self.extensions = [CalibrationCommands(self)]
         self._solve_all()
 
     # ---- the control tick -------------------------------------------------------------
@@ -137,6 +142,22 @@ class Controller:
         if buf is not None and self.bus is not None:
             self.bus.send(buf, len(buf))
             self.frames += 1
+        if self.health is not None:
+            self._check_health()
+
+    def _check_health(self):
+        """Read one servo in the gap after the SYNC WRITE; stop on a fault, recover after."""
+        mon = self.health
+        mon.poll_one()
+        if self.health_fault is None:
+            f = mon.fault()
+            if f is not None:
+                self.health_fault = f
+                self.stop_motion()
+                self.notify("fault: servo %d %s; stopping, motion refused until it clears" % f)
+        elif mon.cleared() and not mon.restore_torque(self.bus.write_u16):
+            self.notify("servo %d fault cleared" % self.health_fault[0])
+            self.health_fault = None
 
     def _solve_all(self):
         """Servo values for the current foot points (boot, after calibration changes)."""
@@ -185,7 +206,11 @@ class Controller:
         """Bytes from the Bluetooth UART."""
         if data:
             self.last_rx_ms = now_ms
-            self.reader.feed(data, now_ms)
+            # A byte makes at most one event: slices shorter than the reader's event queue
+            # never overflow it, so a burst of short lines still gets one reply per line.
+            for i in range(0, len(data), FEED_SLICE):
+                self.reader.feed(data[i:i + FEED_SLICE], now_ms)
+                self._drain_events()
         self._drain_events()
 
     def poll(self, now_ms):
@@ -220,6 +245,9 @@ class Controller:
     def command(self, name, args):
         """Run one parsed command; returns its single reply line."""
         handler = getattr(self, "cmd_" + name, None)
+        for ext in self.extensions:
+            if handler is None:
+                handler = getattr(ext, "cmd_" + name, None)
         if handler is None:
             return bt_cmd.err("'%s' is not available in this firmware" % name)
         return handler(args)
@@ -233,6 +261,10 @@ class Controller:
             return bt_cmd.err("torque is off: send 'torque on' first")
         if self.mode == HOLD:
             return bt_cmd.err("holding after a stop or fault: send 'stand' first")
+        if self.mode == MANUAL:
+            return bt_cmd.err("servos moved by hand: send 'stand' first")
+        if self.health_fault is not None:
+            return bt_cmd.err("servo %d %s: motion refused until it clears" % self.health_fault)
         return None
 
     def start_walk(self, x, y, w, z, speed, cycles, continuous):
@@ -250,7 +282,7 @@ class Controller:
             self.gait.set_maneuver(front, rear, z, speed)
             self.gait.cycles = self.gait.cycles_done + cycles if cycles else 0
         elif self.mode in (WALK, STANDUP):
-            self.pending_walk = (front, rear, z, speed, cycles)
+            self.pending_walk = (front, rear, z, speed, cycles, continuous)
         else:
             self.gait.start(front, rear, z, speed, cycles)
             self.motion = self.gait
@@ -260,8 +292,9 @@ class Controller:
 
     def _start_pending(self):
         if self.pending_walk is not None:
-            front, rear, z, speed, cycles = self.pending_walk
+            front, rear, z, speed, cycles, continuous = self.pending_walk
             self.pending_walk = None
+            self.continuous = continuous  # _motion_finished cleared it: the deadman must cover this walk
             self.gait.start(front, rear, z, speed, cycles)
             self.motion = self.gait
             self.mode = WALK
@@ -284,7 +317,9 @@ class Controller:
             self.gait.request_stop()
             return "stopping: finishing the step, feet down"
         if self.mode == POSE:
-            self.pose_move.goal = list(self.pose_move.current)
+            move = self.pose_move
+            move.goal = list(move.current)
+            move.segments = move.segment  # finish the segment under way, then hold
             return "stopping the pose where it is"
         return "already stopped"
 
@@ -305,6 +340,10 @@ class Controller:
             return bt_cmd.ok("stepping back to the default stance")
         if self.mode == STANDUP:
             return bt_cmd.ok("standing up")
+        if self.mode == MANUAL:
+            self._solve_all()
+            self.begin_standup()
+            return bt_cmd.ok("back to the default stance")
         return self._pose((0.0,) * 6, self.speed, "default stance")
 
     def cmd_pose(self, a):
@@ -405,9 +444,14 @@ class Controller:
         if self.bus is not None:
             self.bus.torque_all(True)
         self.torque = True
+        self.begin_standup()
+        return bt_cmd.ok("torque on, standing up")
+
+    def begin_standup(self):
+        """Slew every servo slowly to the current servo values (the default stance)."""
+        self.motion = None
         self.mode = STANDUP
         self.standup_ticks = int(STANDUP_SECONDS * self.cfg.tick_hz)
-        return bt_cmd.ok("torque on, standing up")
 
     def cmd_help(self, a):
         if a:

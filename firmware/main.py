@@ -4,6 +4,8 @@ import machine
 import micropython
 
 import board
+import calib_store
+import health
 import rx28
 from compat import ticks_ms, ticks_diff, sleep_ms
 from controller import Controller, HOLD, WALK, POSE
@@ -35,7 +37,11 @@ def run():
     cfg = RobotConfig()
     cfg.tick_hz = board.TICK_HZ
     cfg.servo_baud = board.SERVO_BAUD
+    status, message = calib_store.load(cfg)
     ctl = Controller(cfg, bus, send_line, ticks_ms)
+    if status != "saved":
+        ctl.notify("warning: %s" % message)
+    ctl.health = health.HealthMonitor(cfg, bus, board.MIN_VOLTAGE, board.MAX_TEMPERATURE)
     tick = ctl.tick  # bound once: the timer must not allocate a bound method per tick
 
     def on_timer(_t):

@@ -17,4 +17,6 @@ BUZZER = "PE4"          # active buzzer, high = on (as in the thesis)
 BUTTON = "PA0"          # blue user button, high when pressed: stop; held at reset: safe mode
 
 TICK_HZ = 25
+MIN_VOLTAGE = 11.0      # V: below this the robot stops (3S LiPo; RX-28 runs on 12-18.5 V)
+MAX_TEMPERATURE = 70    # C: a servo hotter than this stops the robot
 WDT_MS = 5000           # 0 disables the watchdog
