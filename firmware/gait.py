@@ -276,10 +276,11 @@ class PoseMove:
     """Moves the body to a pose with the feet planted, through rigid waypoints.
 
     Straight foot lines between two rigid poses are not rigid in between, so the move is
-    cut into waypoints at most max_step_deg of rotation apart (feet then slide < 0.01 cm);
-    all feet of a segment arrive on the same tick."""
+    cut into waypoints at most max_step_deg of rotation apart: the feet then slide less than
+    0.02 cm, a quarter of what one servo unit moves a foot. All feet of a segment arrive on
+    the same tick, and every segment takes the first one's tick count."""
 
-    def __init__(self, traj, home, max_step_deg=3.0, max_step_cm=1.5):
+    def __init__(self, traj, home, max_step_deg=5.0, max_step_cm=2.0):
         self.traj = traj
         self.home = home
         self.max_step_deg = max_step_deg
@@ -320,14 +321,16 @@ class PoseMove:
         pose = _lerp6(self.start_pose, self.goal, self.segment / self.segments)
         feet = pose_points(self.home, pose)
         traj = self.traj
-        ticks = 0
-        for leg in range(len(feet)):
-            q, p = traj.pos[leg], feet[leg]
-            d = sqrt((p[0] - q[0]) ** 2 + (p[1] - q[1]) ** 2 + (p[2] - q[2]) ** 2)
-            ticks = max(ticks, ticks_for(d, self.speed, traj.period))
+        if self.segment == 1:
+            ticks = 0
+            for leg in range(len(feet)):
+                q, p = traj.pos[leg], feet[leg]
+                d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+                ticks = max(ticks, ticks_for(sqrt(d0 * d0 + d1 * d1 + d2 * d2), self.speed, traj.period))
+            self.segment_ticks = ticks
         for leg in range(len(feet)):
             p = feet[leg]
-            traj.set_target(leg, p[0], p[1], p[2], self.speed, ticks)
+            traj.set_target(leg, p[0], p[1], p[2], self.speed, self.segment_ticks)
         self.current = pose
         return True
 

@@ -1,5 +1,8 @@
 """3-DoF leg inverse/forward kinematics and joint angle <-> RX-28 servo unit conversion."""
+from array import array
 from math import sqrt, atan2, acos, cos, sin, pi
+
+from compat import const
 
 # Joint angles (radians): theta = coxa yaw from the hip's mounting yaw (CCW +),
 # a1 = femur elevation above horizontal (up +), a0 = knee bend from the femur's
@@ -18,6 +21,9 @@ REASONS = ("ok", "out of reach (too far)", "out of reach (too close to the hip)"
 
 _TWO_PI = 2 * pi
 _RAD = pi / 180
+_UNITS_PER_RAD = (180 / pi) * (1023 / 300)
+_KNEE_STEPS = const(1024)  # knee table entries over the reach, c^2 from (l3-l2)^2 to (l2+l3)^2
+_FIX = const(64)           # knee table values are servo units x 64
 
 
 def clamp_unit(v):
@@ -63,15 +69,41 @@ class LegKinematics:
                 a0 += self.yaw[n // 3]  # self.ang[0] is the absolute coxa direction
             self.gain.append(g)
             self.offset.append(cfg.centres[n] - g * a0 + 0.5)
+        self._build_knee_tables()
         self.ang = [0.0, 0.0, 0.0]
         self._horiz = [[None] * 6 for _ in range(4)]
         self._vert = [[None] * 3 for _ in range(4)]
-        self._units = [0, 0, 0]
         self.lo = list(cfg.limits_min)
         self.hi = list(cfg.limits_max)
 
-    def _joint_angles(self, leg, x, y, z):
-        """Joint angles for a body point into self.ang; returns OK or a reach reason."""
+    def _build_knee_tables(self):
+        """Femur inner angle and knee angle as functions of c^2, in servo units x 64.
+
+        Both angles depend only on c^2 (hip-to-foot distance squared). The control tick
+        interpolates them in integers instead of computing two acos and their conversions
+        per leg: each float is a heap object on the board. Table error < 0.01 unit."""
+        span = self._far2 - self._near2
+        self._kscale = 256 * _KNEE_STEPS / span  # index in 1/256 steps
+        self._kbase = int(self._near2 * self._kscale)
+        beta = array("i", [0] * (_KNEE_STEPS + 2))
+        knee = array("i", [0] * (_KNEE_STEPS + 2))
+        g = _UNITS_PER_RAD * _FIX
+        for i in range(_KNEE_STEPS + 2):
+            c2 = self._near2 + span * i / _KNEE_STEPS
+            b = acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2)))
+            k = acos(clamp_unit((c2 - self._k_tibia) * self._inv_tibia_den))
+            beta[i] = int(b * g + 0.5)
+            knee[i] = int(k * g + 0.5)
+        self._beta = beta
+        self._knee = knee
+        # Servo value x 64, plus the 32 that makes ">> 6" round: femur = atan2(...) * _g64
+        # + _o64 + direction * beta; tibia = _o64i + direction * knee.
+        self._g64 = [v * _FIX for v in self.gain]
+        self._o64 = [(v - 0.5) * _FIX + 32 for v in self.offset]
+        self._o64i = [int(v) for v in self._o64]
+
+    def _reach(self, leg, x, y, z):
+        """Horizontal and vertical parts of a body point into the caches; OK or a reach reason."""
         # Every float result is a heap object on the board. A stance foot keeps its height
         # and a foot being set down keeps x and y, so each part is reused while its input
         # stays the same: horizontal [x, y, a, r, r*r, coxa angle], vertical [z, qz, qz*qz].
@@ -101,31 +133,56 @@ class LegKinematics:
             return TOO_FAR
         if c2 < self._near2 or h[2] < 1e-3:
             return TOO_CLOSE
+        self._c2 = c2
+        return OK
+
+    def _joint_angles(self, leg, x, y, z):
+        """Joint angles (floats) for a body point into self.ang; OK or a reach reason."""
+        code = self._reach(leg, x, y, z)
+        if code:
+            return code
+        h, v, c2 = self._horiz[leg], self._vert[leg], self._c2
         ang = self.ang
         ang[0] = h[5]
         ang[1] = atan2(v[1], h[3]) + acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2)))
         ang[2] = acos(clamp_unit((c2 - self._k_tibia) * self._inv_tibia_den))
         return OK
 
+    def _knee_lookup(self, table, fi):
+        i = fi >> 8
+        if i >= _KNEE_STEPS:
+            return table[_KNEE_STEPS]
+        if i < 0:
+            return table[0]
+        a = table[i]
+        return a + (((table[i + 1] - a) * (fi & 255)) >> 8)
+
     def solve(self, leg, x, y, z, out):
         """Servo units for leg's foot at body point (x, y, z), into out[leg*3 .. leg*3+2].
 
         Returns OK or a reason code; on failure out is left unchanged."""
-        code = self._joint_angles(leg, x, y, z)
+        code = self._reach(leg, x, y, z)
         if code:
             return code
-        ang = self.ang
-        units = self._units
         n = leg * 3
-        for j in range(3):
-            # v is the servo value + 0.5: int() of a non-negative float rounds it.
-            v = ang[j] * self.gain[n + j] + self.offset[n + j]
-            if v < self.lo[n + j] or v >= self.hi[n + j] + 1:
-                return COXA_LIMIT + j
-            units[j] = int(v)
-        out[n] = units[0]
-        out[n + 1] = units[1]
-        out[n + 2] = units[2]
+        # coxa: v is the servo value + 0.5, so int() of the non-negative float rounds it
+        v = self._horiz[leg][5] * self.gain[n] + self.offset[n]
+        if v < self.lo[n] or v >= self.hi[n] + 1:
+            return COXA_LIMIT
+        u0 = int(v)
+        # femur and tibia: servo value x 64 from the knee tables, rounded by (x + 32) >> 6
+        fi = int(self._c2 * self._kscale) - self._kbase
+        d = self.cfg.directions
+        u1 = (int(atan2(self._vert[leg][1], self._horiz[leg][3]) * self._g64[n + 1] + self._o64[n + 1])
+              + d[n + 1] * self._knee_lookup(self._beta, fi)) >> 6
+        if u1 < self.lo[n + 1] or u1 > self.hi[n + 1]:
+            return FEMUR_LIMIT
+        u2 = (self._o64i[n + 2] + d[n + 2] * self._knee_lookup(self._knee, fi)) >> 6
+        if u2 < self.lo[n + 2] or u2 > self.hi[n + 2]:
+            return TIBIA_LIMIT
+        out[n] = u0
+        out[n + 1] = u1
+        out[n + 2] = u2
         return OK
 
     def angles(self, leg, x, y, z):

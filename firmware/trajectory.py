@@ -38,14 +38,14 @@ class FootTrajectories:
         p, t, st = self.pos[i], self.target[i], self.step[i]
         t[0], t[1], t[2] = x, y, z
         dx, dy, dz = x - p[0], y - p[1], z - p[2]
-        s = sqrt(dx * dx + dy * dy + dz * dz)
-        if s == 0.0:  # nothing to travel (or too little to measure): snap
-            p[0], p[1], p[2] = x, y, z
-            self.left[i] = 0
-            return
-        if ticks > 0:
+        if ticks > 0 and (dx or dy or dz):
             n, k = ticks, 1 / ticks
         else:
+            s = sqrt(dx * dx + dy * dy + dz * dz)
+            if s == 0.0:  # nothing to travel (or too little to measure): snap
+                p[0], p[1], p[2] = x, y, z
+                self.left[i] = 0
+                return
             # Thesis: v T along the line each tick, the last (shorter) step snaps.
             n = ticks_for(s, speed, self.period)
             k = min(1.0, speed * self.period / s)

@@ -142,3 +142,26 @@ def test_acos_arguments_are_clamped():
     assert ik.clamp_unit(1.0000001) == 1.0
     assert ik.clamp_unit(-1.0000001) == -1.0
     assert ik.clamp_unit(0.25) == 0.25
+
+
+@pytest.mark.parametrize("leg", range(N_LEGS))
+def test_solve_units_match_the_float_angles_rounded(kin, leg):
+    """The tick's servo values (knee tables, integer rounding) against round(angle * gain)."""
+    out = [0] * 12
+    same = total = 0
+    for p in workspace_grid(kin.cfg, leg, step=0.4):
+        ang = kin.angles(leg, *p)
+        code = kin.solve(leg, *p, out)
+        if ang is None:
+            assert code in (ik.TOO_FAR, ik.TOO_CLOSE)
+            continue
+        exact = [kin.angle_to_unit(leg * 3 + j, ang[j]) for j in range(3)]
+        if code != ik.OK:
+            n = leg * 3 + code - ik.COXA_LIMIT
+            assert not kin.cfg.limits_min[n] + 1 <= exact[code - ik.COXA_LIMIT] <= kin.cfg.limits_max[n] - 1
+            continue
+        got = out[leg * 3:leg * 3 + 3]
+        assert max(abs(g - e) for g, e in zip(got, exact)) <= 1, (p, got, exact)
+        same += got == exact
+        total += 1
+    assert total > 3000 and same / total > 0.98  # the rest sit within 0.02 unit of a .5

@@ -48,8 +48,8 @@ def test_pose_keeps_the_feet_planted_and_reaches_the_command(goal):
     roll, pitch, yaw = (math.degrees(a) for a in rpy_from_matrix(r))
     assert abs(yaw - goal[3]) < 1e-3 and abs(pitch - goal[4]) < 1e-3 and abs(roll - goal[5]) < 1e-3
     assert np.allclose(t, goal[:3], atol=1e-4)
-    # and on the way the feet never slid more than 0.01 cm
-    assert worst < 0.01, worst
+    # and on the way the feet never slid more than 0.02 cm (one servo unit moves a foot ~0.07 cm)
+    assert worst < 0.02, worst
 
 
 def test_pose_signs_follow_rep103():
