@@ -59,6 +59,7 @@ class Controller:
         self.pending_walk = None  # walk queued behind a stop in progress
         self.frame = rx28.SyncPositionFrame(cfg.servo_ids)
         self.units = [0] * 12
+        self._sent = [0] * 12  # servo values of the last frame
         self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 1)
         self.speed = cfg.walk_speed
         self.key_speed = 30.0
@@ -80,6 +81,7 @@ class Controller:
         self._in_tick = False
         self._last_tick_ms = None
         self.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), cfg.servo_baud)
+        self._set_ff_gain()
         self.health = None        # a health.HealthMonitor, read one servo per tick
         self.health_fault = None  # latched (servo id, reason) until the cause is gone
         self.extensions = [CalibrationCommands(self)]
@@ -135,9 +137,18 @@ class Controller:
                 self.mode = IDLE
                 self.notify("standing")
                 self._start_pending()
-        frame = self.frame
+        frame, units, prev = self.frame, self.units, self._sent
+        # Feed-forward (per gait): a moving speed that makes each servo arrive at its goal
+        # just as the next tick starts, instead of 0 = as fast as it can.
+        ff = self.mode == WALK and self.gait.feed_forward
         for n in range(12):
-            frame.set(n, self.units[n], speed)
+            u = units[n]
+            if ff:
+                d = u - prev[n] if u > prev[n] else prev[n] - u
+                speed = (d * self._ff_gain) >> 8
+                speed = 1 if speed < 1 else (rx28.SPEED_MAX if speed > rx28.SPEED_MAX else speed)
+            frame.set(n, u, speed)
+            prev[n] = u
         buf = frame.seal()  # None only if a servo value was refused (never set)
         if buf is not None and self.bus is not None:
             self.bus.send(buf, len(buf))
@@ -158,6 +169,11 @@ class Controller:
         elif mon.cleared() and not mon.restore_torque(self.bus.write_u16):
             self.notify("servo %d fault cleared" % self.health_fault[0])
             self.health_fault = None
+
+    def _set_ff_gain(self):
+        """Moving speed per servo unit moved in one tick, x 256: 0.2933 deg per unit, 0.666 deg/s
+        per moving-speed unit (0.111 rpm)."""
+        self._ff_gain = int(256 * 0.2933 / (0.666 * self.cfg.period) + 0.5)
 
     def _solve_all(self):
         """Servo values for the current foot points (boot, after calibration changes)."""
@@ -399,6 +415,7 @@ class Controller:
             return bt_cmd.err("busy: %s; send 'stop' first" % self.mode)
         self.cfg.tick_hz = hz
         self.traj.period = self.cfg.period
+        self._set_ff_gain()
         if self.on_rate is not None:
             self.on_rate(hz)
         return bt_cmd.ok("rate %d Hz" % hz)

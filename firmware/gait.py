@@ -116,6 +116,7 @@ class PhaseGait:
     together; swing feet move at the commanded speed."""
 
     name = "?"
+    feed_forward = False  # servo moving speed from the motion (see Controller._step)
     phases = ()
     cycle_distance = 4  # body travel per cycle in units of the step (x, y, w)
 
@@ -269,7 +270,9 @@ class Crawl(PhaseGait):
         return tuple(out)
 
 
-GAITS = {"dualpod": Dualpod, "crawl": Crawl}
+from trot import Trot  # noqa: E402 - trot.py does not import this module
+
+GAITS = {"dualpod": Dualpod, "crawl": Crawl, "trot": Trot}
 
 
 class PoseMove:

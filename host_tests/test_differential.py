@@ -32,7 +32,7 @@ def test_frames_and_replies_are_identical_on_micropython(name):
 def test_scenarios_exercise_what_they_claim():
     _, replies = scenario.run_scenario("bad_input")
     errs = [r for r in replies if r.startswith("err")]
-    assert len(errs) == 8 and len(replies) == 10
+    assert len(errs) == 7 and len(replies) == 10 and "ok gait trot" in replies
     _, replies = scenario.run_scenario("deadman")
     assert any(r.startswith("! deadman") for r in replies)
     frames, replies = scenario.run_scenario("walk")

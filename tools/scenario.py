@@ -22,6 +22,7 @@ SCENARIOS = {
                   (0.1, b"\xff\xfe walk\r\n"), (0.1, b"W" * 90 + b"\r\n"), (0.1, b"gait trot\r\n"),
                   (0.1, b"Speed 20\r\n"), (0.1, b"timeout 0.5\r\n"), (0.2, None)),
     "deadman": ((0.2, b"F"), (0.5, b"F"), (3.0, None)),
+    "trot": ((0.2, b"gait trot\r\n"), (0.1, b"walk 2.5 0 4 3 30 3\r\n"), (6.0, None)),
     "keys": ((0.2, b"5"), (0.1, b"G"), (1.5, b"S"), (2.0, b"L"), (1.0, b"S"), (2.0, None)),
 }
 # Benchmark scenarios: the commands that keep the robot busy while its ticks are measured
@@ -31,6 +32,7 @@ BENCH = {
     "walking": (b"walk 2.5 0 0 3 30\r\n",),
     "turning": (b"walk 2 0 6 3 30\r\n",),
     "posing": (b"pose 1 -1 0.5 12 5 -4 10\r\n", b"pose -1 1 -0.5 -12 -5 4 10\r\n"),
+    "trotting": (b"gait trot\r\n", b"walk 2.5 0 0 3 30\r\n"),
 }
 
 

@@ -1,0 +1,465 @@
+"""Trot gait: distance and yaw from the planted feet, swing shape, stops, reach, speed, heap."""
+import math
+
+import numpy as np
+import pytest
+
+import gait
+import ik
+import trot
+from robot_config import RobotConfig
+from tools import mpvm
+from tools.rigid import fit_planar, planar_matrix
+from trajectory import FootTrajectories
+from trot import Trot
+
+RATES = (25, 50, 100)
+MANEUVERS = ((2.5, 0.0, 0.0), (0.0, 2.0, 0.0), (0.0, 0.0, 8.0), (2.0, 0.0, 6.0))
+LIFT = 3.0
+
+
+def setup(hz=25, cls=Trot):
+    cfg = RobotConfig()
+    cfg.tick_hz = hz
+    traj = FootTrajectories(4, cfg.period)
+    for leg in range(4):
+        traj.place(leg, *cfg.default_feet[leg])
+    return cfg, traj, cls(traj, cfg.default_feet)
+
+
+def start(hz, x, y, w, cycles, speed=30.0, cls=Trot):
+    cfg, traj, g = setup(hz, cls)
+    front, rear = gait.walk_points(cfg.default_feet, x, y, w)
+    g.start(front, rear, LIFT, speed, cycles)
+    return cfg, traj, g
+
+
+def run(traj, g, each_tick=None, max_ticks=20000):
+    """Run the trot to its end; the body in the world from the feet planted during each tick.
+
+    A foot is planted during a tick when the gait does not report it lifted: the planted
+    feet's body-frame motion is the inverse of the body's (a rigid fit of 2..4 feet)."""
+    body = np.eye(4)
+    ticks = 0
+    while g.update():
+        before = [list(p) for p in traj.pos]
+        traj.advance()
+        ticks += 1
+        planted = [leg for leg in range(4) if not g.lifted[leg]]
+        assert len(planted) >= 2, (ticks, g.lifted)  # a diagonal pair is always down
+        now = [list(p) for p in traj.pos]
+        yaw, x, y, _ = fit_planar([now[i] for i in planted], [before[i] for i in planted])
+        body = body @ planar_matrix(yaw, x, y)
+        if each_tick:
+            each_tick(ticks)
+        assert ticks < max_ticks
+    return body, ticks
+
+
+def run_dualpod(traj, g):
+    """Body motion of a PhaseGait, from the feet that stayed down between all-down instants."""
+    body = np.eye(4)
+    start_pos = [list(p) for p in traj.pos]
+    lifted_since = [False] * 4
+    ticks = 0
+    while g.update():
+        traj.advance()
+        ticks += 1
+        for leg in range(4):
+            lifted_since[leg] |= g.lifted[leg]
+        if traj.done() and not any(g.lifted):
+            planted = [leg for leg in range(4) if not lifted_since[leg]]
+            now = [list(p) for p in traj.pos]
+            if len(planted) >= 2:
+                yaw, x, y, _ = fit_planar([now[i] for i in planted], [start_pos[i] for i in planted])
+                body = body @ planar_matrix(yaw, x, y)
+            start_pos = now
+            lifted_since = [False] * 4
+    return body, ticks
+
+
+def yaw_deg(body):
+    return math.degrees(math.atan2(body[1, 0], body[0, 0]))
+
+
+def at_home(traj, cfg):
+    return [list(p) for p in traj.pos] == [list(p) for p in cfg.default_feet]
+
+
+def test_interface_matches_phase_gait():
+    cfg, traj, g = setup()
+    assert g.name == "trot" and not g.active and not g.stopping
+    assert (trot.HOME, trot.FRONT, trot.REAR) == (gait.HOME, gait.FRONT, gait.REAR)
+    assert not g.update()  # idle
+    front, rear = gait.walk_points(cfg.default_feet, 2.5, 0.0, 0.0)
+    g.start(front, rear, LIFT, 30.0, 2)
+    assert g.active and g.cycles == 2 and g.cycles_done == 0
+    assert g.update() is True
+    assert len(g.lifted) == 4 and all(isinstance(v, bool) for v in g.lifted)
+    assert g.lifted == [True, False, True, False]  # pair {0, 2} swings first
+    # at the default duty 0.5 the other pair starts its stance at once
+    assert g.where == [gait.FRONT, gait.REAR, gait.FRONT, gait.REAR]
+    assert g.cycle_distance == pytest.approx(4)
+    while g.update():
+        traj.advance()
+        assert set(g.where) <= {gait.HOME, gait.FRONT, gait.REAR}
+    assert g.cycles_done == 2 and not g.active and not any(g.lifted)
+
+
+@pytest.mark.parametrize("hz", RATES)
+@pytest.mark.parametrize("x,y", [(2.5, 0.0), (-2.5, 0.0), (0.0, 2.0), (2.0, 1.5)])
+@pytest.mark.parametrize("cycles", [1, 4, 10])
+def test_n_cycles_move_the_body_by_the_commanded_distance(hz, x, y, cycles):
+    cfg, traj, g = start(hz, x, y, 0.0, cycles)
+    body, _ = run(traj, g)
+    want = cycles * g.cycle_distance * np.array([x, y])
+    got = body[:2, 3]
+    assert np.linalg.norm(got - want) <= 0.02 * np.linalg.norm(want)
+    assert np.allclose(got, want, atol=1e-9)  # in fact exact: the ramps add one cycle
+    assert abs(yaw_deg(body)) < 1e-9
+    assert at_home(traj, cfg) and not any(g.lifted)
+    assert g.cycles_done == cycles
+
+
+@pytest.mark.parametrize("hz", RATES)
+@pytest.mark.parametrize("w,cycles", [(8.0, 4), (-8.0, 4), (5.0, 2), (12.0, 3)])
+def test_turning_in_place_yields_the_expected_yaw(hz, w, cycles):
+    cfg, traj, g = start(hz, 0.0, 0.0, w, cycles)
+    body, _ = run(traj, g)
+    want = cycles * g.cycle_distance * w
+    assert abs(yaw_deg(body) - want) <= 0.02 * abs(want)
+    assert math.hypot(body[0, 3], body[1, 3]) < 1e-6
+    assert at_home(traj, cfg)
+
+
+def test_walking_while_turning_curves_left_for_positive_w():
+    cfg, traj, g = start(25, 2.0, 0.0, 4.0, 3)
+    body, _ = run(traj, g)
+    assert yaw_deg(body) > 30 and body[0, 3] > 0 and body[1, 3] > 0
+    assert at_home(traj, cfg)
+
+
+def _swings(hz, lift=LIFT):
+    """(z, x) samples of leg 0's swings in a steady straight trot, lift-off to touchdown."""
+    cfg, traj, g = start(hz, 2.5, 0.0, 0.0, 6)
+    g.lift = lift
+    swings, cur = [], None
+    while g.update():
+        before = list(traj.pos[0])
+        traj.advance()
+        if g.lifted[0]:
+            if cur is None:
+                cur = [before]
+            cur.append(list(traj.pos[0]))
+        elif cur is not None:
+            swings.append(np.array(cur))
+            cur = None
+    return cfg, g, swings[2:-2]  # steady ones, away from the ramps
+
+
+@pytest.mark.parametrize("hz", RATES)
+def test_swing_is_a_raised_cosine_with_peak_lift(hz):
+    cfg, g, swings = _swings(hz)
+    ground = cfg.default_feet[0][2]
+    n = g._n_sw
+    assert swings
+    for s in swings:
+        z = s[:, 2] - ground
+        assert len(z) == n + 1 and z[0] == 0 and z[-1] == 0
+        assert abs(z.max() - LIFT) < 1e-9  # peak = lift
+        raw = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n + 1) / n)
+        assert np.allclose(z, LIFT * raw / raw.max(), atol=1e-9)
+
+
+@pytest.mark.parametrize("hz", [50, 100])
+def test_swing_vertical_velocity_has_no_steps(hz):
+    """Vertical velocity (per tick) changes by at most lift (1 - cos(2 pi / n)) / peak per tick
+    (n swing ticks, peak = the largest sampled (1 - cos) / 2, 1 for even n), from the ground
+    before lift-off to the ground after touchdown. A straight up-and-down lift of the same
+    height and time would jump by 4 lift / n at the top."""
+    cfg, g, swings = _swings(hz)
+    n = g._n_sw
+    peak = max(0.5 - 0.5 * math.cos(2 * math.pi * j / n) for j in range(n + 1))
+    bound = LIFT * (1 - math.cos(2 * math.pi / n)) / peak * (1 + 1e-9)
+    assert bound < 0.7 * 4 * LIFT / n
+    for s in swings:
+        z = np.concatenate([[s[0, 2]], s[:, 2], [s[-1, 2]]])  # stance before and after: v = 0
+        v = np.diff(z)
+        assert np.max(np.abs(np.diff(v))) <= bound
+
+
+@pytest.mark.parametrize("hz", RATES)
+def test_swing_eases_in_and_out_horizontally(hz):
+    cfg, g, swings = _swings(hz)
+    for s in swings:
+        dx = np.diff(s[:, 0])
+        assert np.all(dx > 0)  # forward, never back
+        assert dx[0] < 0.5 * dx.max() and dx[-1] < 0.5 * dx.max()
+        assert abs((s[-1, 0] - s[0, 0]) - 5.0) < 1e-9  # rear point to front point
+
+
+@pytest.mark.parametrize("hz", RATES)
+def test_stance_is_front_to_rear_at_constant_velocity(hz):
+    cfg, traj, g = start(hz, 2.5, 1.0, 0.0, 6)
+    front, rear = gait.walk_points(cfg.default_feet, 2.5, 1.0, 0.0)
+    stances, cur = [], []
+    while g.update():
+        traj.advance()
+        if g.lifted[1]:
+            if cur:
+                stances.append(np.array(cur))
+            cur = []
+        else:
+            cur.append(list(traj.pos[1]))
+    for s in stances[2:-2]:
+        assert np.allclose(s[-1], rear[1], atol=1e-9)
+        step = np.diff(s, axis=0)
+        assert np.allclose(step, step[0], atol=1e-9)
+        # the touchdown point is the front point: one step before the first stance sample
+        assert np.allclose(s[0] - step[0], front[1], atol=1e-9)
+        assert np.linalg.norm(step[0]) / cfg.period == pytest.approx(
+            np.linalg.norm(np.subtract(front[1], rear[1])) / (g._n_st * cfg.period))
+
+
+@pytest.mark.parametrize("hz", RATES)
+def test_duty_above_half_has_four_foot_moments_and_never_fewer_than_two(hz):
+    cfg, traj, g = start(hz, 2.5, 0.0, 0.0, 0)
+    g.duty = 0.6
+    down = []
+    for _ in range(20 * hz):
+        g.update()
+        traj.advance()
+        down.append(4 - sum(g.lifted))
+    assert min(down) == 2 and down.count(4) > 0
+    g.duty = 0.5
+    for _ in range(2 * hz):  # takes effect at the next cycle start
+        g.update()
+        traj.advance()
+    down = []
+    for _ in range(4 * hz):
+        g.update()
+        traj.advance()
+        down.append(4 - sum(g.lifted))
+    assert set(down) == {2}
+
+
+@pytest.mark.parametrize("hz", [25, 100])
+@pytest.mark.parametrize("w", [0.0, 8.0])
+def test_stop_anywhere_ends_with_all_feet_home_and_down(hz, w):
+    n_c = None
+    for stop_tick in range(0, 3 * hz, max(1, hz // 12)):
+        cfg, traj, g = start(hz, 2.5, 0.0, w, 0)
+        n_c = g._n_c
+        for _ in range(stop_tick):
+            g.update()
+            traj.advance()
+        g.request_stop()
+        assert g.stopping
+        ticks = 0
+        while g.update():
+            traj.advance()
+            ticks += 1
+        assert ticks <= 2 * n_c + 1, stop_tick  # one cycle of ramp, at most one more step home
+        assert at_home(traj, cfg) and not any(g.lifted) and not g.active
+        assert g.where == [gait.HOME] * 4
+
+
+def test_stop_before_the_first_tick_finishes_at_once():
+    cfg, traj, g = start(25, 2.5, 0.0, 0.0, 0)
+    g.request_stop()
+    assert not g.update() and at_home(traj, cfg)
+
+
+@pytest.mark.parametrize("hz", RATES)
+def test_trot_moves_the_body_faster_than_dualpod(hz):
+    cycles, speed = 4, 30.0
+    cfg, traj, t = start(hz, 2.5, 0.0, 0.0, cycles, speed)
+    body_t, ticks_t = run(traj, t)
+    cfg, traj, d = start(hz, 2.5, 0.0, 0.0, cycles, speed, gait.Dualpod)
+    body_d, ticks_d = run_dualpod(traj, d)
+    v_trot = body_t[0, 3] / (ticks_t * cfg.period)
+    v_dual = body_d[0, 3] / (ticks_d * cfg.period)
+    assert abs(body_d[0, 3] - 4 * 2.5 * cycles) < 1e-6
+    assert v_trot > 1.3 * v_dual, (v_trot, v_dual)
+    # the steady trot moves the body at the stance foot speed, within the tick rounding
+    steady = 5.0 / (t._n_st * cfg.period)
+    assert steady == pytest.approx(speed, rel=0.2) or t._n_sw == max(4, math.ceil(0.1 * hz))
+
+
+def _check_reach(kin, traj, out):
+    for leg in range(4):
+        assert kin.solve(leg, *traj.pos[leg], out) == ik.OK, (leg, traj.pos[leg])
+
+
+@pytest.mark.parametrize("hz", RATES)
+@pytest.mark.parametrize("man", MANEUVERS)
+def test_every_tick_is_reachable(hz, man):
+    cfg, traj, g = start(hz, *man, 3)
+    kin = ik.LegKinematics(cfg)
+    front, rear = gait.walk_points(cfg.default_feet, *man)
+    assert gait.check_walk(kin, cfg.default_feet, front, rear, LIFT) is None
+    out = [0] * 12
+    run(traj, g, each_tick=lambda n: _check_reach(kin, traj, out))
+    assert at_home(traj, cfg)
+
+
+@pytest.mark.parametrize("hz", RATES)
+def test_maneuver_and_speed_changes_mid_walk_stay_reachable_and_smooth(hz):
+    cfg, traj, g = start(hz, 2.5, 0.0, 0.0, 0)
+    kin = ik.LegKinematics(cfg)
+    out = [0] * 12
+    plan = {int(1.1 * hz): (0.0, 0.0, 8.0, 30.0), int(2.3 * hz): (0.0, -2.0, 0.0, 45.0),
+            int(3.7 * hz): (2.0, 0.0, 6.0, 15.0), int(5.2 * hz): (-2.5, 0.0, 0.0, 30.0)}
+    n_c = set()
+    max_step = 0.0
+    for tick in range(7 * hz):
+        if tick in plan:
+            x, y, w, speed = plan[tick]
+            g.set_maneuver(*gait.walk_points(cfg.default_feet, x, y, w), LIFT, speed)
+        before = [list(p) for p in traj.pos]
+        assert g.update()
+        traj.advance()
+        n_c.add(g._n_c)
+        _check_reach(kin, traj, out)
+        for leg in range(4):
+            step = np.subtract(traj.pos[leg], before[leg])
+            if not g.lifted[leg]:
+                assert abs(step[2]) < 1e-12  # planted feet stay on the ground
+            max_step = max(max_step, float(np.linalg.norm(step)))
+    assert len(n_c) >= 2  # retimed for the new strides and speeds
+    # no jumps: nothing moves further in a tick than the fastest swing does
+    assert max_step < 3.0 * (5.0 + 2 * LIFT) / min(n_c) * 2
+    g.request_stop()
+    while g.update():
+        traj.advance()
+        _check_reach(kin, traj, out)
+    assert at_home(traj, cfg)
+
+
+def test_set_speed_retimes_at_the_next_cycle():
+    cfg, traj, g = start(100, 2.5, 0.0, 0.0, 0, speed=20.0)
+    slow = g._n_c
+    for _ in range(150):
+        g.update()
+        traj.advance()
+    g.set_speed(40.0)  # what the controller's `speed` command and drive keys do
+    for _ in range(slow + 1):
+        g.update()
+        traj.advance()
+    assert g._n_c < slow
+    g.request_stop()
+    while g.update():
+        traj.advance()
+    assert at_home(traj, cfg)
+
+
+def _robot_with_trot():
+    from test_controller import Robot
+    r = Robot()
+    c = r.ctl
+    c.gaits["trot"] = Trot(c.traj, c.home)  # what gait.GAITS["trot"] = Trot will do
+    assert r.reply("gait trot") == "ok gait trot"
+    return r
+
+
+def test_controller_drives_the_trot_unchanged():
+    r = _robot_with_trot()
+    ctl = r.ctl
+    solved = []
+    kin_solve = ctl.kin.solve
+
+    def solve(leg, x, y, z, out):
+        solved.append(leg)
+        return kin_solve(leg, x, y, z, out)
+
+    ctl.kin.solve = solve
+    assert r.reply("walk 2.5 0 0 3 30 3").startswith("ok walk")
+    assert ctl.mode == "walk"
+    frames = len(r.bus.frames)
+    del solved[:]  # the walk's validation solved many points
+    r.tick(1)
+    assert sorted(solved) == [0, 1, 2, 3]  # every foot moved, every foot solved
+    assert r.settle(10)
+    assert ctl.fault is None and ctl.mode == "idle"
+    assert r.notices() == ["! walk done: 3 cycles"]
+    assert [list(p) for p in ctl.traj.pos] == [list(p) for p in r.cfg.default_feet]
+    assert len(r.bus.frames) > frames
+
+
+def test_controller_continuous_trot_re_aims_and_stops_on_command():
+    r = _robot_with_trot()
+    ctl = r.ctl
+    assert r.reply("walk 2 0 0 3 30").startswith("ok walk")
+    r.seconds(1.0)
+    assert r.reply("walk 0 0 8 3 30").startswith("ok walk")  # re-aim while trotting
+    r.seconds(1.0)
+    assert r.reply("speed 40").startswith("ok speed")
+    r.seconds(1.0)
+    assert r.reply("stop").startswith("ok stopping")
+    assert r.settle(5)
+    assert ctl.fault is None and ctl.mode == "idle"
+    assert [list(p) for p in ctl.traj.pos] == [list(p) for p in r.cfg.default_feet]
+
+
+HEAP_CODE = r"""
+import gc, json
+from robot_config import RobotConfig
+from ik import LegKinematics
+from trajectory import FootTrajectories
+from trot import Trot
+import gait
+cfg = RobotConfig()
+cfg.tick_hz = %d
+kin = LegKinematics(cfg)
+traj = FootTrajectories(4, cfg.period)
+for i in range(4):
+    traj.place(i, *cfg.default_feet[i])
+t = Trot(traj, cfg.default_feet)
+front, rear = gait.walk_points(cfg.default_feet, %r, %r, %r)
+t.start(front, rear, 3.0, 30.0, 0)
+units = [0] * 12
+
+def ticks(n, solve):
+    pos = traj.pos
+    for _ in range(n):
+        t.update()
+        m = traj.advance()
+        if solve:
+            for leg in range(4):
+                if m & (1 << leg):
+                    p = pos[leg]
+                    kin.solve(leg, p[0], p[1], p[2], units)
+
+def measure(solve):
+    gc.collect()
+    gc.disable()
+    a = gc.mem_alloc()
+    ticks(200, solve)
+    b = gc.mem_alloc()
+    gc.enable()
+    return (b - a) / 200
+
+ticks(100, True)
+print(json.dumps({"tick": measure(True), "gait": measure(False)}))
+"""
+
+
+@pytest.fixture(scope="module")
+def heap():
+    if not mpvm.available():  # CI must run these: fail, never skip
+        pytest.fail(mpvm.SETUP_HINT)
+    out = {}
+    for hz in RATES:
+        for man in ((2.5, 0.0, 0.0), (0.0, 0.0, 8.0)):
+            out[hz, man] = mpvm.run_json(HEAP_CODE % ((hz,) + man))
+    return out
+
+
+def test_heap_per_tick_under_micropython(heap):
+    """Whole control tick (trot + trajectory + IK of the moved legs) in heap bytes per tick."""
+    for (hz, man), r in sorted(heap.items()):
+        print("trot %3d Hz %s: %.0f B/tick (gait and trajectory alone %.0f)" % (hz, man, r["tick"], r["gait"]))
+    for man in ((2.5, 0.0, 0.0), (0.0, 0.0, 8.0)):
+        assert heap[25, man]["tick"] < 1500
+        assert heap[100, man]["tick"] <= heap[25, man]["tick"]
+        assert heap[25, man]["gait"] < 300
