@@ -184,12 +184,16 @@ class Controller:
                 return leg, code
         return None
 
-    def _freeze(self, why):
-        """Hold the last valid pose, stop all motion, report once until 'stand' clears it."""
+    def _halt(self):
+        """Every foot stops where it is; no motion is running or queued."""
         self.traj.stop()
         self.motion = None
         self.pending_walk = None
         self.continuous = False
+
+    def _freeze(self, why):
+        """Hold the last valid pose, stop all motion, report once until 'stand' clears it."""
+        self._halt()
         self.mode = HOLD
         if self.fault is None:
             self.fault = why
@@ -427,19 +431,13 @@ class Controller:
             _fmt(self.speed), _fmt(self.timeout_ms / 1000), self.cfg.tick_hz))
 
     def cmd_estop(self, a):
-        self.traj.stop()
-        self.motion = None
-        self.pending_walk = None
-        self.continuous = False
+        self._halt()
         if self.torque:
             self.mode = HOLD
         return bt_cmd.ok("frozen; send 'stand' to step back home or 'relax'")
 
     def cmd_relax(self, a):
-        self.traj.stop()
-        self.motion = None
-        self.pending_walk = None
-        self.continuous = False
+        self._halt()
         self.torque = False
         self.mode = RELAXED
         if self.bus is not None:

@@ -8,6 +8,7 @@ import gait
 import ik
 import trot
 from robot_config import RobotConfig
+from test_gait import run as run_gait
 from tools import mpvm
 from tools.rigid import fit_planar, planar_matrix
 from trajectory import FootTrajectories
@@ -53,28 +54,6 @@ def run(traj, g, each_tick=None, max_ticks=20000):
         if each_tick:
             each_tick(ticks)
         assert ticks < max_ticks
-    return body, ticks
-
-
-def run_dualpod(traj, g):
-    """Body motion of a PhaseGait, from the feet that stayed down between all-down instants."""
-    body = np.eye(4)
-    start_pos = [list(p) for p in traj.pos]
-    lifted_since = [False] * 4
-    ticks = 0
-    while g.update():
-        traj.advance()
-        ticks += 1
-        for leg in range(4):
-            lifted_since[leg] |= g.lifted[leg]
-        if traj.done() and not any(g.lifted):
-            planted = [leg for leg in range(4) if not lifted_since[leg]]
-            now = [list(p) for p in traj.pos]
-            if len(planted) >= 2:
-                yaw, x, y, _ = fit_planar([now[i] for i in planted], [start_pos[i] for i in planted])
-                body = body @ planar_matrix(yaw, x, y)
-            start_pos = now
-            lifted_since = [False] * 4
     return body, ticks
 
 
@@ -276,7 +255,7 @@ def test_trot_moves_the_body_faster_than_dualpod(hz):
     cfg, traj, t = start(hz, 2.5, 0.0, 0.0, cycles, speed)
     body_t, ticks_t = run(traj, t)
     cfg, traj, d = start(hz, 2.5, 0.0, 0.0, cycles, speed, gait.Dualpod)
-    body_d, ticks_d = run_dualpod(traj, d)
+    body_d, ticks_d = run_gait(cfg, traj, d)
     v_trot = body_t[0, 3] / (ticks_t * cfg.period)
     v_dual = body_d[0, 3] / (ticks_d * cfg.period)
     assert abs(body_d[0, 3] - 4 * 2.5 * cycles) < 1e-6
