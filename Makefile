@@ -1,4 +1,5 @@
 # Host-side entry points: `make sim` and `make test` on a fresh machine (Python 3.11, Node 20, npm).
+PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY := .venv/bin/python
 STAMP := .venv/.setup-stamp
 
@@ -7,7 +8,7 @@ STAMP := .venv/.setup-stamp
 setup: $(STAMP) node_modules/.package-lock.json
 
 $(STAMP): requirements-dev.txt
-	python3.11 -m venv .venv
+	$(PYTHON) -m venv .venv
 	$(PY) -m pip install --quiet --disable-pip-version-check -r requirements-dev.txt
 	touch $(STAMP)
 
@@ -18,7 +19,7 @@ test: setup
 	$(PY) -m pytest -q host_tests
 
 sim: setup
-	$(PY) -m tools.sim --commands examples/demo.txt --out out/sim --metrics out/sim/metrics.json
+	$(PY) -m tools.sim --physics mujoco --commands examples/demo.txt --out out/sim --metrics out/sim/metrics.json
 
 bench: setup
 	$(PY) -m tools.bench

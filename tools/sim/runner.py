@@ -4,6 +4,7 @@ import json
 import math
 import os
 import runpy
+import socket
 import sys
 import time as _time
 
@@ -15,6 +16,10 @@ LINE_GAP_MS = 50      # a typed line every 50 ms at most
 END_SETTLE_MS = 1000  # after the script: let the robot settle, then ask for status
 _TICKS_PERIOD = 1 << 30
 _CLOCK_NAMES = ("ticks_ms", "ticks_us", "ticks_diff", "ticks_add", "sleep_ms", "sleep_us")
+RX28_SPEED_UNIT = 0.111 * 2 * math.pi / 60  # rad/s per moving/present speed unit (0.111 rpm)
+RX28_LOAD_UNIT = 3.7 / 1000                 # N m per present load unit (~0.1 % of 3.7 N m)
+VIDEO_FRAME_MS = 40                         # one video frame per control tick (25 fps)
+TCP_POLL_MS = 5                             # real-time mode: look at the socket this often
 
 
 class SimEnd(KeyboardInterrupt):
@@ -53,8 +58,13 @@ def parse_script(text):
 class Simulation:
     """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo)."""
 
-    def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0):
+    def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
+                 tcp=None, video=False):
         self.actions = list(actions)
+        self.link = tcp          # a TcpLink: run in real time, bytes to and from its client
+        self.video = video       # record frames of the twin (offscreen GL)
+        self.recorder = None
+        self.wall0 = None
         self.cap_ms = None if seconds is None else int(seconds * 1000)
         self.physics = physics
         self.zero_error = zero_error
@@ -68,6 +78,7 @@ class Simulation:
         self.bt_out = bytearray()
         self.notices = []
         self.replies = []
+        self.reply_times = []  # simulated time (s) of each reply line
         self.samples = []
         self.de_violations = 0
         self.bus_log = bytearray()
@@ -125,7 +136,9 @@ class Simulation:
                 t.fire()
         self._check_events()
         if self.twin is not None:
-            self.twin_step()
+            self.twin_step(now_ms)
+        if self.link is not None and now_ms % TCP_POLL_MS == 0:
+            self._serve_link(now_ms)
         self._collect_bt(now_ms)
         self._run_script(now_ms)
         if self.end_ms is not None and now_ms >= self.end_ms and not self.stopped:
@@ -147,11 +160,27 @@ class Simulation:
                 self.bus_log.extend(ev[2])
         del events[:]
 
+    def _serve_link(self, now_ms):
+        """Real-time mode: keep simulated time on the wall clock, pass the client's bytes on."""
+        ahead = self.wall0 + now_ms / 1000 - _time.perf_counter()
+        if ahead > 0:
+            _time.sleep(ahead)
+        uart = self.machine.UART.instances.get(self.board.BT_UART)
+        data = self.link.poll() if uart is not None else b""
+        if data:
+            uart.feed(data)
+        if self.link.closed and not self.stopped:
+            self.stopped = True
+            raise SimEnd()
+
     def _collect_bt(self, now_ms):
         uart = self.machine.UART.instances.get(self.board.BT_UART)
         if uart is None:
             return
-        self.bt_out.extend(uart.take_tx())
+        data = uart.take_tx()
+        if self.link is not None:
+            self.link.send(data)
+        self.bt_out.extend(data)
         while b"\r\n" in self.bt_out:
             line, _, rest = bytes(self.bt_out).partition(b"\r\n")
             self.bt_out = bytearray(rest)
@@ -160,11 +189,15 @@ class Simulation:
                 self.notices.append((now_ms / 1000, text))
                 if text == "! standing" and self.next_action_ms > now_ms + 100:
                     self.next_action_ms = now_ms + 100
-                if self.waiting_done and ("done" in text or "reached" in text or "fault" in text):
+                    if self.twin is not None:
+                        self.twin.reset_metrics()  # slip and tilt count from standing on
+                if self.waiting_done and ("done" in text or "reached" in text or text == "! standing"
+                                          or text.startswith("! fault")):
                     self.waiting_done = False
                     self.next_action_ms = now_ms + LINE_GAP_MS
             else:
                 self.replies.append(text)
+                self.reply_times.append(now_ms / 1000)
                 self.last_reply = text
                 if self.waiting_done and text.startswith("err"):
                     self.waiting_done = False  # the command was refused: nothing to wait for
@@ -177,6 +210,8 @@ class Simulation:
             self.waiting_done = False
         if self.waiting_done or now_ms < self.next_action_ms or self.end_ms is not None:
             return
+        if self.link is not None and not self.actions:
+            return  # real-time mode: the client decides when the run ends
         uart = self.machine.UART.instances.get(self.board.BT_UART)
         if uart is None:
             return
@@ -203,6 +238,8 @@ class Simulation:
             self.bus.hold_pose = dict(zip(self.bus.ids, self.bus.true_centres()))
             for s in self.bus.servos.values():
                 s.t[24] = 0
+            if self.twin is not None:
+                self._push_goals()  # the twin goes limp (nobody holds it up in there)
         elif kind == "release":
             self.bus.hold_pose = None
 
@@ -227,26 +264,61 @@ class Simulation:
         """After every SYNC WRITE: move the kinematic body, record a sample."""
         t = self.now_us / 1e6
         if self.twin is not None:
-            speeds = []
-            for sid in self.bus.ids:
-                s = self.bus.servos[sid]
-                v = s.u16(32) & 1023
-                speeds.append(v * 0.111 * 2 * math.pi / 60 if v else None)
-            self.twin.set_goals(self.joint_angles(), [v or 0 for v in speeds])
-            self.twin.set_torque([bool(self.bus.servos[sid].t[24]) for sid in self.bus.ids])
             x, y, z, roll, pitch, yaw = self.twin.body_pose()
             feet = [tuple(p) for p in self.twin.foot_positions()]
             pos, rpy = (x * 100, y * 100, z * 100), (roll, pitch, yaw)
+            extra = {"slip_m": self.twin.metrics()["foot_slip_m"]}
         else:
             self.body.update(self.foot_points())
             p, rpy = self.body.pose()
             pos = tuple(float(v) for v in p)
             feet = [tuple(float(v) / 100 for v in w) for w in self.body.world]
+            extra = {}
         self.samples.append({"t": t, "pos_cm": pos, "rpy": rpy, "feet_m": feet,
-                             "units": self._goal_units()})
+                             "units": self._goal_units(), **extra})
 
-    def twin_step(self):
+    # ---- the MuJoCo twin ---------------------------------------------------------------
+
+    def _setup_twin(self):
+        """Boot lying limp (servos power up with torque off), hook the twin to the servo bus."""
+        from tools.sim.twin import Twin, DEFAULT_GEOM, Recorder
+        # Goals arrive in whole servo units of the true calibration: no second quantization.
+        self.twin = Twin(dict(DEFAULT_GEOM), quantize=False)
+        self.twin.reset(self.joint_angles(), standing=False)
+        self.bus.power_up([self._servo_units(n, a) for n, a in enumerate(self.twin.joint_angles())])
+        self.bus.physics = self._servo_state
+        self.bus.on_write = self._push_goals
+        self._state_at = None
+        if self.video:
+            self.recorder = Recorder(self.twin)
+
+    def _servo_units(self, n, angle):
+        return min(1023, max(0, self.true_kin.angle_to_unit(n, angle)))
+
+    def _push_goals(self):
+        """After any servo write: goals (true calibration), moving speeds and torque flags."""
+        servos = [self.bus.servos[sid] for sid in self.bus.ids]
+        speeds = [(s.u16(32) & 1023) * RX28_SPEED_UNIT for s in servos]  # 0 = full speed
+        self.twin.set_goals(self.joint_angles(), speeds)
+        self.twin.set_torque([bool(s.t[24]) for s in servos])
+
+    def _servo_state(self, sid):
+        """(position, speed, load, moving) in RX-28 units for one servo, from the physics."""
+        tw = self.twin
+        if self._state_at != tw.time:
+            self._state_at = tw.time
+            self._state = (tw.joint_angles(), tw.joint_velocities(), tw.joint_torques(),
+                           tw.ramping())
+        n = self.bus.ids.index(sid)
+        ang, vel, tau, ramp = (v[n] for v in self._state)
+        d = self.cfg.directions[n]  # joint angle -> servo rotation (value up = CCW)
+        return (self._servo_units(n, ang), _signed_units(d * vel / RX28_SPEED_UNIT),
+                _signed_units(d * tau / RX28_LOAD_UNIT), int(ramp or abs(vel) > 0.05))
+
+    def twin_step(self, now_ms=None):
         self.twin.step(0.001)
+        if self.recorder is not None and now_ms is not None and now_ms % VIDEO_FRAME_MS == 0:
+            self.recorder.capture()
 
     # ---- a whole run ------------------------------------------------------------------
 
@@ -280,9 +352,7 @@ class Simulation:
             self.cfg = cfg
             self.twin = None
             if self.physics == "mujoco":
-                from tools.sim.twin import Twin, DEFAULT_GEOM
-                self.twin = Twin(dict(DEFAULT_GEOM))
-                self.twin.reset(self.joint_angles(), standing=False)
+                self._setup_twin()
             else:
                 from tools.sim.body import KinematicBody
                 self.body = KinematicBody(self.foot_points())
@@ -297,7 +367,7 @@ class Simulation:
                         s.peer = bus.receive
 
             machine.UART = WiredUART
-            wall0 = _time.perf_counter()
+            self.wall0 = wall0 = _time.perf_counter()
             try:
                 runpy.run_path(os.path.join(FIRMWARE, "main.py"), run_name="__main__")
             except SimEnd:
@@ -305,6 +375,8 @@ class Simulation:
             machine.UART = orig_uart
             self._check_events()
             self._collect_bt(self.now_us // 1000)
+            if not self.samples:  # stopped before the first SYNC WRITE (a TCP client left early)
+                self.on_sync()
             self.wall_seconds = _time.perf_counter() - wall0
         finally:
             sys.path[:] = saved_path
@@ -347,7 +419,61 @@ class Simulation:
         }
         if self.twin is not None:
             m.update(self.twin.metrics())
+            m["body_height_m"] = s1["pos_cm"][2] / 100
         return m
+
+
+def _signed_units(v):
+    """RX-28 speed/load word: magnitude 0..1023, bit 10 set for the CW direction (v < 0)."""
+    mag = min(1023, int(round(abs(v))))
+    return mag | 1024 if v < 0 and mag else mag
+
+
+class TcpLink:
+    """A TCP socket on 127.0.0.1 standing in for the Bluetooth link: one client, then done."""
+
+    def __init__(self, port):
+        self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        self.server.bind(("127.0.0.1", port))
+        self.server.listen(1)
+        self.server.setblocking(False)
+        self.port = self.server.getsockname()[1]
+        self.client = None
+        self.closed = False  # the client came and went
+
+    def poll(self):
+        """Bytes the client sent since the last call (b'' if none); accepts the client first."""
+        if self.client is None:
+            if self.closed:
+                return b""
+            try:
+                self.client, _ = self.server.accept()
+            except BlockingIOError:
+                return b""
+            self.client.setblocking(False)
+        try:
+            data = self.client.recv(4096)
+        except BlockingIOError:
+            return b""
+        except OSError:
+            data = b""
+        if not data:
+            self.close()
+        return data
+
+    def send(self, data):
+        if self.client is not None and data:
+            try:
+                self.client.sendall(data)
+            except OSError:
+                self.close()
+
+    def close(self):
+        if self.client is not None:
+            self.client.close()
+            self.client = None
+        self.closed = True
 
 
 def write_outputs(sim, metrics, args):
@@ -375,16 +501,33 @@ def _mkdir_for(path):
 
 
 def summary(m):
-    return ("sim %.1f s: distance %.3f m, heading %+.2f deg, lateral %+.3f m, %d cycles, "
+    text = ("sim %.1f s: distance %.3f m, heading %+.2f deg, lateral %+.3f m, %d cycles, "
             "%d frames (%d rejected, %d direction-pin errors), %d ticks, %d overruns%s" % (
                 m["sim_seconds"], m["distance_m"], m["heading_deg"], m["lateral_m"], m["cycles"],
                 m["frames_sent"], m["frames_rejected"], m["de_violations"], m["ticks"], m["overruns"],
                 (", fell" if m.get("fell") else ", no fall") if "fell" in m else ""))
+    if "foot_slip_m" in m:
+        text += ("\nphysics: %s, body height %.1f cm, foot slip %.3f m, roll/pitch rms %.2f/%.2f deg"
+                 % ("FELL" if m["fell"] else "no fall", m["body_height_m"] * 100, m["foot_slip_m"],
+                    m["roll_rms_deg"], m["pitch_rms_deg"]))
+    return text
+
+
+def gl_problem():
+    """None if MuJoCo can render offscreen here, else what went wrong (MUJOCO_GL defaults to egl)."""
+    os.environ.setdefault("MUJOCO_GL", "egl")  # must be set before mujoco is imported
+    try:
+        import mujoco
+        model = mujoco.MjModel.from_xml_string("<mujoco><worldbody/></mujoco>")
+        mujoco.Renderer(model, 8, 8).close()
+    except Exception as e:  # noqa: BLE001 - any GL failure means: no video here
+        return "%s: %s" % (type(e).__name__, e)
+    return None
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.sim", description=__doc__)
-    ap.add_argument("--commands", required=True, help="command script, or - for stdin")
+    ap.add_argument("--commands", help="command script, or - for stdin (optional with --tcp)")
     ap.add_argument("--seconds", type=float, help="cap on simulated time")
     ap.add_argument("--physics", choices=("none", "mujoco"), default="none")
     ap.add_argument("--servo-zero-error", type=int, default=0, metavar="UNITS",
@@ -394,14 +537,43 @@ def main(argv=None):
     ap.add_argument("--bus-log", help="write the raw servo bus bytes here")
     ap.add_argument("--bt-log", help="write what the firmware sent back here")
     ap.add_argument("--out", help="write plots (PNG) into this folder")
+    ap.add_argument("--tcp", type=int, metavar="PORT",
+                    help="real time: serve the Bluetooth UART on 127.0.0.1:PORT (0 = any free port) "
+                         "until the client disconnects or --seconds")
+    ap.add_argument("--video", metavar="FILE.gif",
+                    help="record the MuJoCo twin (offscreen EGL/OSMesa) as an animated GIF")
     args = ap.parse_args(argv)
-    text = sys.stdin.read() if args.commands == "-" else open(args.commands).read()
+    if args.commands is None and args.tcp is None:
+        ap.error("--commands is required (unless --tcp)")
+    if args.video and (args.physics != "mujoco" or not args.video.lower().endswith(".gif")):
+        ap.error("--video needs --physics mujoco and a .gif file name")
+    if args.video:
+        problem = gl_problem()
+        if problem:
+            print("error: --video needs offscreen OpenGL (%s); set MUJOCO_GL=egl or osmesa and "
+                  "install its library, or run without --video" % problem, file=sys.stderr)
+            return 2
+    actions = []
+    if args.commands is not None:
+        text = sys.stdin.read() if args.commands == "-" else open(args.commands).read()
+        try:
+            actions = parse_script(text)
+        except ValueError as e:
+            ap.error(str(e))
+    link = None
+    if args.tcp is not None:
+        link = TcpLink(args.tcp)
+        print("listening on 127.0.0.1:%d (real time)" % link.port, flush=True)
+    sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
+                     tcp=link, video=bool(args.video))
     try:
-        actions = parse_script(text)
-    except ValueError as e:
-        ap.error(str(e))
-    sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed)
-    metrics = sim.run()
+        metrics = sim.run()
+    finally:
+        if link is not None:
+            link.close()
     write_outputs(sim, metrics, args)
+    if args.video:
+        sim.recorder.save_gif(args.video)
+        sim.recorder.close()
     print(summary(metrics))
     return 0

@@ -35,6 +35,7 @@ class SimServo:
         self.t = t
         self.sid = sid
         self.true_centre = true_centre
+        self.forced_error = 0  # error bits a test or script imposes (e.g. overload)
         self.goal = None  # last goal position received
         self.registered = None
 
@@ -46,11 +47,14 @@ class SimServo:
         self.t[addr + 1] = (value >> 8) & 0xFF
 
     def error_bits(self):
-        t, err = self.t, 0
+        """The status error byte; an alarm-shutdown bit also zeroes the torque limit."""
+        t, err = self.t, self.forced_error
         if not t[12] <= t[VOLTAGE] <= t[13]:
             err |= ERR_VOLTAGE
         if t[TEMPERATURE] > t[11]:
             err |= ERR_OVERHEAT
+        if err & t[18]:
+            self.set_u16(TORQUE_LIMIT, 0)
         return err
 
     def write(self, addr, data):
@@ -90,6 +94,8 @@ class ServoBus:
         self.bytes_in = 0
         self.hold_pose = None  # {sid: units} while a person holds the legs in a pose
         self.on_sync = None    # callback after each SYNC WRITE
+        self.on_write = None   # callback after any write (goal, speed or torque may have changed)
+        self.physics = None    # sid -> (position, speed, load, moving) from a physics twin, or None
 
     def true_centres(self):
         return [self.servos[s].true_centre for s in self.ids]
@@ -102,7 +108,16 @@ class ServoBus:
         s = self.servos[sid]
         if self.hold_pose is not None:
             return self.hold_pose[sid]
+        if self.physics is not None:
+            return self.physics(sid)[0]
         return s.goal if s.goal is not None else s.true_centre
+
+    def power_up(self, positions):
+        """Servos power up holding where they are: goal register = present position."""
+        for sid, units in zip(self.ids, positions):
+            s = self.servos[sid]
+            s.set_u16(GOAL, units)
+            s.goal = units
 
     def receive(self, data):
         """UART peer: bytes the firmware wrote -> reply bytes (or b'')."""
@@ -151,6 +166,8 @@ class ServoBus:
                 if s is not None:
                     s.write(addr, body[i + 1:i + 1 + n])
             self.sync_writes += 1
+            if self.on_write:
+                self.on_write()
             if self.on_sync:
                 self.on_sync()
             return b""
@@ -189,8 +206,16 @@ class ServoBus:
             level = s.t[16]
             if sid != BROADCAST and (inst == PING or level == 2 or (level == 1 and inst == READ)):
                 reply += status_packet(s.sid, err, params_out)
+        if inst in (WRITE, ACTION) and targets and self.on_write:
+            self.on_write()
         return reply
 
     def _refresh(self, s):
-        s.set_u16(PRESENT_POSITION, self.present(s.sid))
-        s.t[MOVING] = 0
+        if self.physics is not None and self.hold_pose is None:
+            pos, speed, load, moving = self.physics(s.sid)
+        else:
+            pos, speed, load, moving = self.present(s.sid), 0, 0, 0
+        s.set_u16(PRESENT_POSITION, pos)
+        s.set_u16(PRESENT_SPEED, speed)
+        s.set_u16(PRESENT_LOAD, load)
+        s.t[MOVING] = moving

@@ -25,6 +25,9 @@ DEFAULT_GEOM = {
     "armature": 0.003,         # kg m^2, rotor inertia x 193^2
     "frictionloss": 0.02,      # N m, gearbox static friction
     "friction": 0.8,
+    # Friction constraints 100x stiffer than the normal ones (elliptic cone): a planted foot
+    # holds below mu N instead of creeping (default 1: 3 mm/s of creep at 10 % of the weight).
+    "impratio": 100,
 }
 
 
@@ -81,7 +84,8 @@ def build_mjcf(geom, fixed_base=False):
     base_pos = "0 0 0.3" if fixed_base else "0 0 0.2"
     return f"""<mujoco model="quadruped_twin">
   <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81"/>
+  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic"
+          impratio="{g['impratio']}"/>
   <default>
     <joint damping="{g['damping']}" armature="{g['armature']}" frictionloss="{g['frictionloss']}"/>
     <geom friction="{g['friction']} 0.005 0.0001" contype="1" conaffinity="2" condim="3"
@@ -284,6 +288,16 @@ class Twin:
 
     def foot_contacts(self):
         return self._scan_contacts()[0]
+
+    def ramping(self):
+        """Per servo: True while its set point is still slewing toward the goal."""
+        return [bool(v) for v in self.data.ctrl != self._goal]
+
+    def reset_metrics(self):
+        """Start slip and roll/pitch RMS afresh (e.g. once the robot stands); falls are kept."""
+        self._slip = 0.0
+        self._rp_sq = np.zeros(2)
+        self._nsamples = 0
 
     def metrics(self):
         n = max(1, self._nsamples)
