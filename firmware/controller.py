@@ -16,8 +16,8 @@ WALK = "walk"
 POSE = "pose"
 HOLD = "hold"          # frozen where it stood: estop, a tick fault or an unreachable target
 
-STANDUP_SERVO_SPEED = 60   # RX-28 moving speed units (~6.7 rpm) while standing up
-STANDUP_SECONDS = 2.0
+STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
+STANDUP_SECONDS = 2.5     # a limp femur folds ~1.7 rad from the stance: 1.5 s at that speed
 KEY_STEP = 2.5             # cm per drive key step
 KEY_TURN = 8.0             # deg per drive key step
 KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
@@ -57,6 +57,8 @@ class Controller:
         self.step_home = gait.StepHome(self.traj, self.home)
         self.motion = None       # the sequencer driving the feet, or None
         self.pending_walk = None  # walk queued behind a stop in progress
+        self._walk_key = None     # the last validated walk and its foot points
+        self._walk_points = None
         self.frame = rx28.SyncPositionFrame(cfg.servo_ids)
         self.units = [0] * 12
         self._sent = [0] * 12  # servo values of the last frame
@@ -69,6 +71,7 @@ class Controller:
         self.mode = RELAXED
         self.torque = False
         self.standup_ticks = 0
+        self.slow = False  # servo moving speed limited (stand-up)
         self.fault = None  # latched reason of the last fault, cleared by stand
         self.on_rate = None  # main.py re-arms the timer through this
         # counters
@@ -129,12 +132,13 @@ class Controller:
                     if code:
                         self._freeze("leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code]))
                         return
-        speed = 0
+        # Slow servos while standing up, and while frozen in the middle of it.
+        speed = STANDUP_SERVO_SPEED if self.slow else 0
         if self.mode == STANDUP:
-            speed = STANDUP_SERVO_SPEED
             self.standup_ticks -= 1
             if self.standup_ticks <= 0:
                 self.mode = IDLE
+                self.slow = False
                 self.notify("standing")
                 self._start_pending()
         frame, units, prev = self.frame, self.units, self._sent
@@ -294,12 +298,21 @@ class Controller:
             return bad
         if self.mode == POSE or (self.mode == IDLE and self.pose_move.current != [0.0] * 6):
             return bt_cmd.err("busy: the body is posed; send 'stand' first")
-        front, rear = gait.walk_points(self.home, x, y, w)
-        bad = gait.check_walk(self.kin, self.home, front, rear, z)
-        if bad:
-            return bt_cmd.err("unreachable: leg %d (%s) %s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]]))
+        # A drive key repeats every 50 ms: the same walk is validated once, not 300 IK solves
+        # per key (the key includes the kinematics' version, which calibration changes).
+        key = (x, y, w, z, self.kin.version)
+        same = key == self._walk_key
+        if same:
+            front, rear = self._walk_points
+        else:
+            front, rear = gait.walk_points(self.home, x, y, w)
+            bad = gait.check_walk(self.kin, self.home, front, rear, z)
+            if bad:
+                return bt_cmd.err("unreachable: leg %d (%s) %s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]]))
+            self._walk_key, self._walk_points = key, (front, rear)
         if self.mode == WALK and not self.gait.stopping:
-            self.gait.set_maneuver(front, rear, z, speed)
+            if not (same and speed == self.gait.speed):
+                self.gait.set_maneuver(front, rear, z, speed)
             self.gait.cycles = self.gait.cycles_done + cycles if cycles else 0
         elif self.mode in (WALK, STANDUP):
             self.pending_walk = (front, rear, z, speed, cycles, continuous)
@@ -466,6 +479,7 @@ class Controller:
         """Slew every servo slowly to the current servo values (the default stance)."""
         self.motion = None
         self.mode = STANDUP
+        self.slow = True
         self.standup_ticks = int(STANDUP_SECONDS * self.cfg.tick_hz)
 
     def cmd_help(self, a):

@@ -136,6 +136,8 @@ class PhaseGait:
     def start(self, front, rear, lift, speed, cycles):
         """Begin walking from the default stance; cycles = 0 walks until stopped."""
         self.set_maneuver(front, rear, lift, speed)
+        self.where = [HOME] * len(self.home)
+        self.lifted = [False] * len(self.home)
         self.cycles = cycles
         self.cycles_done = 0
         self.phase = -1
@@ -231,6 +233,9 @@ class PhaseGait:
         if self.stopping and self._all_down():
             self.closing = self.closing_phases()
             self.close_index = 0
+            if not self.closing:  # stopped before the first step: nothing to close
+                self.active = False
+                return False
             return self.update()
         self.phase = (self.phase + 1) % len(self.phases)
         self._begin_cyclic(self.phase)

@@ -40,11 +40,13 @@ class LegKinematics:
 
     def __init__(self, cfg):
         self.cfg = cfg
+        self.version = 0
         self.refresh()
 
     def refresh(self):
         """Recompute the constants after the config (geometry or calibration) changed."""
         cfg = self.cfg
+        self.version += 1  # lets callers tell that their checked foot paths are stale
         l1, l2, l3 = cfg.l1, cfg.l2, cfg.l3
         self.l1, self.l2, self.l3 = l1, l2, l3
         reach = l2 + l3 - cfg.max_reach_margin

@@ -100,7 +100,7 @@ def advance(ctl, clock, seconds):
 def run_scenario(name):
     """-> (frames as hex strings, reply lines) of one scripted session."""
     ctl, clock, uart, replies = make()
-    advance(ctl, clock, 2.2)  # stand up
+    advance(ctl, clock, 2.7)  # stand up
     del uart.out[:]
     del replies[:]
     for wait, data in SCENARIOS[name]:
@@ -120,7 +120,7 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
     The collector is paused while measuring, so gc.mem_alloc() differences count every
     byte the ticks allocate; command parsing between ticks is not counted."""
     ctl, clock, uart, replies = make(keep_frames=False, hz=hz)
-    advance(ctl, clock, 2.2)
+    advance(ctl, clock, 2.7)
     ctl.timeout_ms = 0  # no deadman: the scenario runs without input
     commands = BENCH[name]
     period = 1000 // hz

@@ -1,0 +1,729 @@
+"""Controller on a fake clock and bus: phone errors and keys, pin order, deadman, overruns, tick faults, fuzz."""
+import copy
+import random
+import re
+import struct
+
+import pytest
+from hypothesis import HealthCheck, given, note, settings, strategies as st
+
+import bt_cmd
+import controller
+import machine
+import rx28
+from robot_config import RobotConfig
+
+LIMITS_MIN = RobotConfig().limits_min
+LIMITS_MAX = RobotConfig().limits_max
+SERVO_IDS = RobotConfig().servo_ids
+SYNC_PREFIX = bytes([0xFF, 0xFF, 0xFE, 0x40, 0x83, 0x1E, 0x04])
+_FRAME = struct.Struct("<" + "BHH" * 12)
+
+
+def frame_positions(buf):
+    """Decode one SYNC WRITE (goal position + speed for 12 servos); asserts it is well formed."""
+    assert len(buf) == 68 and buf[:7] == SYNC_PREFIX
+    assert buf[67] == (~sum(buf[2:67])) & 0xFF
+    f = _FRAME.unpack_from(buf, 7)
+    assert list(f[0::3]) == SERVO_IDS
+    return f[1::3]
+
+
+def assert_in_limits(frames):
+    for buf in frames:
+        pos = frame_positions(buf)
+        for n in range(12):
+            assert LIMITS_MIN[n] <= pos[n] <= LIMITS_MAX[n], (n, pos[n])
+
+
+class FakeBus:
+    """Records every frame; `on_send` runs inside send (to re-enter the tick or to raise)."""
+
+    def __init__(self):
+        self.frames = []
+        self.torque = []
+        self.on_send = None
+
+    def send(self, buf, n):
+        self.frames.append(bytes(buf[:n]))
+        if self.on_send is not None:
+            self.on_send()
+        return n
+
+    def torque_all(self, on):
+        self.torque.append(on)
+
+
+class Robot:
+    """A Controller with a fake millisecond clock; everything it sends is kept in `out`."""
+
+    def __init__(self, bus=None, stand=True):
+        self.now = 1000
+        self.cfg = RobotConfig()
+        self.bus = bus if bus is not None else FakeBus()
+        self.out = []
+        self.ctl = controller.Controller(self.cfg, self.bus, self.out.append, lambda: self.now)
+        if stand:
+            assert self.ctl.command("torque", ("on",)) == "ok torque on, standing up"
+            self.tick(standup_ticks())
+            assert self.ctl.mode == "idle"
+            assert self.out == ["! standing"]
+            del self.out[:]
+
+    def clone(self):
+        """An independent copy (controller, config, clock, bus, output): cheaper than a new one."""
+        r = copy.copy(self)
+        r.bus, r.out = FakeBus(), []
+        r.ctl = copy.deepcopy(self.ctl, {id(self.bus): r.bus})
+        r.ctl.clock_ms = lambda: r.now
+        r.ctl.send_line = r.out.append
+        r.cfg = r.ctl.cfg
+        assert r.ctl.bus is r.bus and r.cfg is not self.cfg and r.ctl.kin.cfg is r.cfg
+        return r
+
+    @property
+    def period_ms(self):
+        return 1000 // self.cfg.tick_hz
+
+    def tick(self, n=1):
+        for _ in range(n):
+            self.now += self.period_ms
+            self.ctl.tick()
+            self.ctl.poll(self.now)
+
+    def seconds(self, s):
+        self.tick(int(round(s * self.cfg.tick_hz)))
+
+    def feed(self, data):
+        """Phone bytes now; returns what the controller sent back meanwhile."""
+        n = len(self.out)
+        self.ctl.feed(data, self.now)
+        return self.out[n:]
+
+    def send(self, line):
+        """One typed line (CR LF); returns its replies (lines not starting with '!')."""
+        return [t for t in self.feed(line.encode() + b"\r\n") if not t.startswith("!")]
+
+    def reply(self, line):
+        r = self.send(line)
+        assert len(r) == 1, r
+        return r[0]
+
+    def run_until(self, pred, seconds=60):
+        for _ in range(int(seconds * self.cfg.tick_hz)):
+            if pred():
+                return True
+            self.tick()
+        return pred()
+
+    def settle(self, seconds=60):
+        c = self.ctl
+        return self.run_until(lambda: c.mode not in ("walk", "pose", "standup") and c.traj.done(),
+                              seconds)
+
+    def notices(self):
+        return [t for t in self.out if t.startswith("!")]
+
+    def replies(self):
+        return [t for t in self.out if not t.startswith("!")]
+
+
+def standup_ticks():
+    return int(controller.STANDUP_SECONDS * RobotConfig().tick_hz)
+
+
+def feet_home(ctl):
+    for leg in range(4):
+        assert ctl.traj.pos[leg] == pytest.approx(ctl.cfg.default_feet[leg], abs=1e-9)
+    return True
+
+
+# ---------------------------------------------------------------- errors reaching the phone
+
+UNREACHABLE = r"err unreachable: leg \d \((right|left) (front|rear)\) (out of reach \((too far|too close to the hip)\)|(coxa|femur|tibia) past its limit)"
+
+ERRORS = [
+    ("dance", "err unknown command 'dance' (try help)"),
+    ("walkk 1 0 0", "err unknown command 'walkk' (try help)"),
+    ("walk 1 2", "err walk takes 3 to 6 arguments"),
+    ("walk 1 2 3 4 5 6 7", "err walk takes 3 to 6 arguments"),
+    ("stop now", "err stop takes no arguments"),
+    ("speed", "err speed takes 1 argument"),
+    ("pose 0 0 0 0 0", "err pose takes 6 to 7 arguments"),
+    ("walk x 0 0", "err 'x' is not a number"),
+    ("walk 0x1 0 0", "err '0x1' is not a number"),
+    ("pose 0 0 0 10 0 abc", "err 'abc' is not a number"),
+    ("walk nan 0 0", "err nan/inf not allowed"),
+    ("walk 0 -inf 0", "err nan/inf not allowed"),
+    ("walk 0 0 1e999", "err nan/inf not allowed"),
+    ("walk 0 0 1e39", "err w must be -30..30 deg"),  # a double on the host (inf on the board)
+    ("walk 7 0 0", "err x must be -6..6 cm"),
+    ("walk 0 0 31", "err w must be -30..30 deg"),
+    ("walk 1 0 0 7", "err z must be 0..6 cm"),
+    ("walk 1 0 0 3 0", "err speed must be 1..80 cm/s"),
+    ("walk 1 0 0 3 30 2.5", "err '2.5' must be a whole number"),
+    ("pose 0 0 0 0 16 0", "err pitch must be -15..15 deg"),
+    ("timeout 61", "err timeout must be 0..60 s"),
+    ("gait hop", "err gait must be dualpod|crawl|trot"),
+    ("torque maybe", "err torque must be on|off"),
+    ("rate 30", "err hz must be 25|50|100"),
+    ("rate 100", "err rate 100 Hz needs 17806 us per tick (bus 11806 + compute 6000) but the period is 10000 us; raise the servo baud"),
+    ("help dance", "err unknown command 'dance' (try help)"),
+]
+
+
+@pytest.mark.parametrize("line,want", ERRORS)
+def test_error_reply_reaches_the_phone_and_changes_nothing(line, want):
+    r = Robot()
+    frames = len(r.bus.frames)
+    assert r.send(line) == [want]
+    assert r.ctl.mode == "idle" and r.ctl.motion is None
+    r.tick(25)
+    assert feet_home(r.ctl)
+    assert len(r.bus.frames) == frames + 25
+    assert r.notices() == []
+
+
+@pytest.mark.parametrize("line", ["walk 6 6 0", "walk -6 -6 0", "walk 6 0 0 6", "walk 0 6 30",
+                                  "walk 6 0 30",
+                                  "pose 5 5 5 30 15 15", "pose 0 0 5 0 0 0", "pose 5 5 0 0 0 0",
+                                  "pose -5 -5 -5 -30 0 0"])
+def test_unreachable_names_the_leg_and_reason(line):
+    r = Robot()
+    reply = r.reply(line)
+    assert re.fullmatch(UNREACHABLE, reply), reply
+    r.tick(10)
+    assert r.ctl.mode == "idle" and feet_home(r.ctl)
+
+
+def test_unreachable_walk_6_6_0_text():
+    assert Robot().reply("walk 6 6 0") == "err unreachable: leg 1 (left front) out of reach (too far)"
+
+
+def test_busy_while_walking():
+    r = Robot()
+    assert r.reply("walk 2.5 0 0") == "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous"
+    r.tick(5)
+    assert r.reply("pose 0 0 0 10 0 0") == "err busy: walk; send 'stop' first"
+    assert r.reply("gait crawl") == "err busy: walking; send 'stop' first"
+    assert r.reply("rate 50") == "err busy: walk; send 'stop' first"
+    assert r.ctl.mode == "walk" and r.ctl.gait.name == "dualpod" and r.cfg.tick_hz == 25
+    assert r.reply("stop") == "ok stopping: finishing the step, feet down"
+    assert r.settle()
+    assert r.reply("gait crawl") == "ok gait crawl"
+    assert r.reply("pose 0 0 0 10 0 0") == "ok pose 0 0 0 10 0 0"
+    r.tick(2)
+    assert r.reply("walk 1 0 0") == "err busy: the body is posed; send 'stand' first"
+    assert r.settle()
+    assert r.reply("walk 1 0 0") == "err busy: the body is posed; send 'stand' first"
+    assert r.reply("stand") == "ok default stance 0 0 0 0 0 0"
+    assert r.settle() and feet_home(r.ctl)
+    assert r.reply("walk 1 0 0 3 30 1") == "ok walk x=1 y=0 w=0 z=3 speed=30 cycles=1"
+
+
+def test_motion_needs_torque():
+    r = Robot(stand=False)
+    assert r.reply("walk 1 0 0") == "err torque is off: send 'torque on' first"
+    assert r.reply("pose 0 0 0 5 0 0") == "err torque is off: send 'torque on' first"
+    assert r.feed(b"F") == []
+    r.tick(10)
+    assert r.ctl.mode == "relaxed" and r.bus.frames == [] and r.out[-1].startswith("err")
+    assert r.reply("torque on") == "ok torque on, standing up"
+    assert r.bus.torque == [True]
+    assert r.reply("walk 1 0 0 3 30 1") == "ok walk x=1 y=0 w=0 z=3 speed=30 cycles=1"  # queued
+    r.tick(standup_ticks() - 1)
+    assert r.ctl.mode == "standup"
+    r.tick(1)
+    assert r.ctl.mode == "walk"
+    assert r.settle() and r.notices()[-1] == "! walk done: 1 cycles"
+    assert r.reply("relax") == "ok torque off"
+    assert r.bus.torque == [True, False] and r.ctl.mode == "relaxed"
+    n = len(r.bus.frames)
+    r.tick(10)
+    assert len(r.bus.frames) == n  # relaxed: nothing on the bus
+    assert r.reply("walk 1 0 0") == "err torque is off: send 'torque on' first"
+    assert r.reply("estop") == "ok frozen; send 'stand' to step back home or 'relax'"
+    assert r.reply("walk 1 0 0") == "err torque is off: send 'torque on' first"
+
+
+def test_holding_needs_stand():
+    r = Robot()
+    r.reply("walk 2.5 0 0")
+    r.tick(7)
+    assert r.reply("estop") == "ok frozen; send 'stand' to step back home or 'relax'"
+    assert r.ctl.mode == "hold"
+    assert r.reply("walk 1 0 0") == "err holding after a stop or fault: send 'stand' first"
+    assert r.reply("pose 0 0 0 5 0 0") == "err holding after a stop or fault: send 'stand' first"
+    assert r.reply("stand") == "ok stepping back to the default stance"
+    assert r.settle() and r.notices()[-1] == "! stance reached" and feet_home(r.ctl)
+    assert_in_limits(r.bus.frames)
+
+
+def test_long_and_non_ascii_lines_are_discarded_with_one_err():
+    r = Robot()
+    line = b"walk 2.5 0 0" + b" " * 68 + b"1"  # 81 bytes
+    assert r.feed(line + b"\r\n") == ["err line too long (max 80)"]
+    assert r.feed(b"walk 2.5 0 0" + b" " * 200 + b"\n") == ["err line too long (max 80)"]
+    assert r.feed("walk 2.5 0 0 é\r\n".encode()) == ["err non-ascii input"]
+    assert r.feed(b"walk 2.5\x00 0 0\r\n") == ["err non-ascii input"]
+    assert r.feed(b"\xff\xfe\r\n") == ["err non-ascii input"]
+    r.tick(10)
+    assert r.ctl.mode == "idle" and feet_home(r.ctl)
+    # 80 bytes exactly is a line; the reader is back in step after the discarded ones
+    assert r.feed(b"walk 2.5 0 0" + b" " * 68 + b"\r\n") == [
+        "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous"]
+
+
+def test_one_reply_per_line_in_one_burst():
+    r = Robot()
+    lines = [b"status", b"dance", b"walk 1 2", b"speed 20", b"", b"  ", b"help walk", b"x",
+             b"Status", b"timeout 2", b"walk nan 0 0"] * 4
+    got = r.feed(b"\r\n".join(lines) + b"\r\n")
+    assert len(got) == 36  # 44 lines, 8 blank
+    assert all(t.startswith("ok") or t.startswith("err ") for t in got)
+    assert got[:4] == [got[0], "err unknown command 'dance' (try help)",
+                       "err walk takes 3 to 6 arguments", "ok speed 20 cm/s"]
+
+
+def test_many_short_lines_in_one_read_each_get_a_reply():
+    # main.py hands the controller up to 64 bytes a read: 32 two-byte lines
+    r = Robot()
+    got = r.feed(b"x\n" * 32)
+    assert got == ["err unknown command 'x' (try help)"] * 32
+
+
+def test_status_is_case_insensitive():
+    r = Robot()
+    for word in ("Status", "STATUS", "status"):
+        reply = r.reply(word)
+        n = standup_ticks()
+        assert reply.startswith("ok mode=idle gait=dualpod ticks=%d " % n)
+        assert " errors=0 faults=0 frames=%d " % n in reply
+
+
+# ---------------------------------------------------------------- drive keys
+
+def test_drive_keys_walk_and_stop_without_replies():
+    r = Robot()
+    assert r.feed(b"F") == []
+    r.tick(1)
+    assert r.ctl.mode == "idle"  # held back for key_wait_ms: it could begin a typed line
+    r.tick(2)
+    assert r.ctl.mode == "walk" and r.ctl.continuous
+    front = r.ctl.gait.points[1]
+    home = r.cfg.default_feet
+    assert front[0][0] - home[0][0] == pytest.approx(controller.KEY_STEP)
+    assert front[0][1] == pytest.approx(home[0][1])
+    r.tick(20)
+    assert r.feed(b"S") == []
+    r.tick(3)
+    assert r.ctl.gait.stopping
+    assert r.settle() and r.ctl.mode == "idle" and feet_home(r.ctl)
+    assert r.replies() == []
+    assert r.notices() == ["! walk done: %d cycles" % r.ctl.gait.cycles_done]
+
+
+def test_diagonal_and_turn_keys():
+    r = Robot()
+    r.feed(b"G")
+    r.tick(3)
+    front, home = r.ctl.gait.points[1], r.cfg.default_feet
+    k = controller.KEY_STEP * 0.7071
+    assert front[1][0] - home[1][0] == pytest.approx(k) and front[1][1] - home[1][1] == pytest.approx(k)
+    r.feed(b"L")  # re-aims the walk: a left turn in place
+    r.tick(3)
+    assert r.ctl.gait.points[1] != front
+    r.feed(b"9")  # key speed 90 %
+    r.tick(3)
+    assert r.ctl.gait.speed == pytest.approx(controller.KEY_MIN_SPEED + 0.9 * (controller.KEY_MAX_SPEED - controller.KEY_MIN_SPEED))
+    r.feed(b"S")
+    assert r.settle() and feet_home(r.ctl)
+    assert r.replies() == []
+
+
+def test_keys_as_one_letter_lines_and_repeats():
+    r = Robot()
+    assert r.feed(b"f\r\n") == []
+    assert r.ctl.mode == "walk"
+    assert r.feed(b"FFFF") == []  # a held button repeats: harmless
+    r.tick(3)
+    assert r.feed(b"s\n") == []
+    assert r.settle() and feet_home(r.ctl)
+    assert r.feed(b"W") == [] and r.feed(b"w") == []  # accessory buttons: ignored
+    r.tick(5)
+    assert r.ctl.mode == "idle" and r.replies() == []
+
+
+# ---------------------------------------------------------------- the direction pin
+
+def test_direction_pin_high_around_every_uart_write():
+    machine.reset_stub()
+    uart = machine.UART(6, 57600)
+    de = machine.Pin("PC8", machine.Pin.OUT)
+    bus = rx28.Bus(uart, de, 57600)
+    r = Robot(bus=bus)
+    r.reply("walk 2.5 0 0 3 30 1")
+    assert r.settle()
+    ev = [e for e in machine.EVENTS if e[0] in ("pin", "uart_write")]
+    assert ev[0] == ("pin", "PC8", 0)  # Bus() starts with the driver off
+    rest = ev[1:]
+    assert len(rest) % 3 == 0
+    writes = 0
+    for i in range(0, len(rest), 3):
+        assert rest[i] == ("pin", "PC8", 1)
+        assert rest[i + 1][0] == "uart_write" and rest[i + 1][1] == 6
+        assert rest[i + 2] == ("pin", "PC8", 0)
+        writes += 1
+    frames = [e[2] for e in rest[1::3] if e[2][4] == 0x83]
+    assert len(frames) == r.ctl.frames == writes - 1  # + the torque-on WRITE
+    assert_in_limits(frames)
+    machine.reset_stub()
+
+
+# ---------------------------------------------------------------- deadman
+
+def _deadman_walk(r, start):
+    assert r.feed(start) in ([], ["ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous"])
+    t0 = r.now
+    r.run_until(lambda: r.ctl.gait.stopping, 5)
+    return r.now - t0
+
+
+@pytest.mark.parametrize("start,gait", [(b"walk 2.5 0 0\r\n", "dualpod"), (b"F", "dualpod"),
+                                        (b"walk 2.5 0 0\r\n", "crawl"), (b"F", "trot")])
+def test_deadman_stops_a_continuous_walk_gracefully(start, gait):
+    r = Robot()
+    assert r.reply("gait " + gait) == "ok gait " + gait
+    dt = _deadman_walk(r, start)
+    assert 1000 < dt <= 1000 + 2 * r.period_ms
+    assert r.notices() == ["! deadman: nothing received for 1 s, stopping"]
+    assert r.ctl.mode == "walk"  # finishing the phase, not frozen
+    assert r.settle(5)
+    assert r.ctl.mode == "idle" and r.ctl.motion is None
+    assert feet_home(r.ctl)
+    assert r.notices()[-1].startswith("! walk done: ")
+    assert_in_limits(r.bus.frames)
+
+
+def test_deadman_timeout_setting():
+    r = Robot()
+    assert r.reply("timeout 2.5") == "ok timeout 2.5 s"
+    dt = _deadman_walk(r, b"walk 2.5 0 0\r\n")
+    assert 2500 < dt <= 2500 + 2 * r.period_ms
+    assert r.notices() == ["! deadman: nothing received for 2.5 s, stopping"]
+
+
+def test_deadman_off_with_timeout_0():
+    r = Robot()
+    assert r.reply("timeout 0") == "ok timeout 0 s (deadman off)"
+    r.reply("walk 2.5 0 0")
+    r.seconds(10)
+    assert r.ctl.mode == "walk" and not r.ctl.gait.stopping and r.ctl.gait.cycles_done >= 5
+    assert r.notices() == []
+
+
+def test_deadman_fed_by_any_bytes():
+    r = Robot()
+    r.feed(b"F")
+    for _ in range(10):  # the RC app repeats the key every 0.5 s while held
+        r.seconds(0.5)
+        r.feed(b"F")
+    assert r.ctl.mode == "walk" and not r.ctl.gait.stopping and r.notices() == []
+    r.seconds(1.2)
+    assert r.ctl.gait.stopping and r.notices()[0].startswith("! deadman")
+
+
+def test_bounded_walk_and_pose_ignore_silence():
+    r = Robot()
+    r.reply("walk 2.5 0 0 3 30 4")
+    assert r.settle(30)
+    assert r.ctl.gait.cycles_done == 4 and r.notices() == ["! walk done: 4 cycles"]
+    assert feet_home(r.ctl)
+    r.reply("pose 0 0 0 20 0 0 2")  # slow: several seconds of silence
+    t0 = r.now
+    assert r.settle(30)
+    assert r.now - t0 > 3000
+    assert r.notices() == ["! walk done: 4 cycles", "! pose reached"]
+    assert r.ctl.pose_move.current[3] == pytest.approx(20)
+
+
+def test_deadman_covers_a_walk_queued_behind_a_stop():
+    # F, S, F from an RC app: the second walk starts once the first has stopped, and the
+    # phone going silent must still stop it.
+    r = Robot()
+    r.feed(b"F")
+    r.tick(10)
+    r.feed(b"S")
+    r.tick(3)
+    assert r.ctl.gait.stopping
+    r.feed(b"F")
+    r.tick(3)
+    assert r.ctl.pending_walk is not None
+    r.seconds(10)
+    assert any(t.startswith("! deadman") for t in r.notices())
+    assert r.ctl.mode == "idle" and feet_home(r.ctl)
+
+
+# ---------------------------------------------------------------- overruns
+
+def test_reentered_tick_is_an_overrun_and_skipped():
+    bus = FakeBus()
+    r = Robot(bus=bus)
+    r.reply("walk 2.5 0 0 3 30 1")
+    r.tick(3)
+    ticks, frames, overruns = r.ctl.ticks, len(bus.frames), r.ctl.overruns
+    pos = [list(p) for p in r.ctl.traj.pos]
+    bus.on_send = r.ctl.tick  # the next tick falls due while this one is still sending
+    r.tick(1)
+    bus.on_send = None
+    assert r.ctl.overruns == overruns + 1
+    assert r.ctl.ticks == ticks + 1
+    assert len(bus.frames) == frames + 1
+    assert r.ctl.traj.pos != pos
+    r.tick(1)
+    assert r.ctl.overruns == overruns + 1 and r.ctl.ticks == ticks + 2
+    assert "overruns=1 " in r.reply("status")
+
+
+def test_clock_gaps_count_as_overruns():
+    r = Robot()
+    assert r.ctl.overruns == 0
+    r.now += 40 * 5  # four ticks lost between two that ran
+    r.ctl.tick()
+    assert r.ctl.overruns == 4
+    r.now += 79  # late but not a whole tick lost
+    r.ctl.tick()
+    assert r.ctl.overruns == 4
+    r.tick(10)
+    assert r.ctl.overruns == 4
+    assert "overruns=4 " in r.reply("status")
+    assert r.reply("rate 50") == "ok rate 50 Hz"
+    r.tick(5)  # 20 ms apart now: no overrun
+    assert r.ctl.overruns == 4
+    r.now += 60
+    r.ctl.tick()
+    assert r.ctl.overruns == 6
+
+
+# ---------------------------------------------------------------- a fault inside the tick
+
+def test_tick_exception_holds_reports_once_and_stand_recovers():
+    bus = FakeBus()
+    r = Robot(bus=bus)
+    r.reply("walk 2.5 0 0 3 30 2")
+    r.tick(12)
+
+    def broken():
+        raise RuntimeError("bus gone")
+
+    bus.on_send = broken
+    r.tick(1)
+    assert r.ctl.mode == "hold" and r.ctl.motion is None
+    held = [list(p) for p in r.ctl.traj.pos]
+    r.tick(10)  # still failing: counted every time, reported once
+    faults = [t for t in r.notices() if t.startswith("! fault")]
+    assert faults == ["! fault: tick failed: RuntimeError (holding; send stand)"]
+    assert r.ctl.traj.pos == held
+    status = r.reply("status")
+    assert "mode=hold " in status and " errors=11 faults=1 " in status
+    assert r.reply("walk 1 0 0") == "err holding after a stop or fault: send 'stand' first"
+    bus.on_send = None
+    n = len(bus.frames)
+    r.tick(5)
+    assert r.ctl.traj.pos == held and r.ctl.mode == "hold"
+    assert len(set(bus.frames[n:])) == 1  # holding: the same frame every tick
+    assert r.reply("stand") == "ok stepping back to the default stance"
+    assert r.settle(30) and r.ctl.mode == "idle" and feet_home(r.ctl)
+    assert r.notices()[-1] == "! stance reached"
+    assert r.reply("walk 2.5 0 0 3 30 1").startswith("ok walk")
+    assert r.settle(30) and r.notices()[-1] == "! walk done: 1 cycles"
+    assert_in_limits(bus.frames)
+    # a new fault after recovery is reported again
+    bus.on_send = broken
+    r.tick(1)
+    assert len([t for t in r.notices() if t.startswith("! fault")]) == 2
+
+
+def test_command_exception_is_one_err_reply():
+    r = Robot()
+
+    def boom(a):
+        raise ValueError("x")
+
+    r.ctl.cmd_speed = boom
+    assert r.send("speed 5") == ["err internal error: ValueError"]
+    assert r.ctl.errors == 1
+    assert r.reply("status").startswith("ok mode=idle")
+
+
+# ---------------------------------------------------------------- stop
+
+def test_stop_during_a_pose_halts_where_it_is():
+    r = Robot()
+    r.reply("pose 0 0 0 30 0 0 5")
+    r.tick(40)
+    yaw = r.ctl.pose_move.current[3]
+    assert 0 < yaw < 30
+    assert r.reply("stop") == "ok stopping the pose where it is"
+    seen = []
+    while r.ctl.mode == "pose":
+        r.tick()
+        seen.append(r.ctl.pose_move.current[3])
+        assert len(seen) < 500
+    assert r.notices()[-1] == "! pose reached"
+    assert all(v == pytest.approx(yaw) for v in seen), seen  # no swing back and forth
+    assert r.reply("stand") == "ok default stance 0 0 0 0 0 0"
+    assert r.settle() and feet_home(r.ctl)
+
+
+@pytest.mark.parametrize("gait", ["dualpod", "crawl", "trot"])
+def test_stop_before_the_first_step_ends_the_walk(gait):
+    r = Robot()
+    assert r.reply("gait " + gait) == "ok gait " + gait
+    assert r.feed(b"walk 2.5 0 0\r\nstop\r\n") == [
+        "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous",
+        "ok stopping: finishing the step, feet down"]
+    assert r.settle(5)
+    assert r.notices() == ["! walk done: 0 cycles"]
+    assert r.ctl.mode == "idle" and r.ctl.errors == 0 and feet_home(r.ctl)
+
+
+def test_stop_when_idle():
+    r = Robot()
+    assert r.reply("stop") == "ok already stopped"
+
+
+# ---------------------------------------------------------------- fuzz
+
+KEYSTR = "FBLRGIHJS0123456789q"
+MOVE = "FBLRGIHJS"
+PAIRS = {c[0][:2] for c in bt_cmd.TABLE}
+KEYB = KEYSTR.encode()
+
+
+def line_replies(line):
+    """Replies a terminated line must get (0 or 1): keys and blank lines get none."""
+    while (len(line) >= 2 and line[0] in KEYB and line[1] in KEYB
+           and line[:2].decode().lower() not in PAIRS):
+        line = line[1:]  # a run of drive keys: the first is a key on its own
+    if len(line) > 80 or any(b > 126 or (b < 32 and b != 9) for b in line):
+        return 1
+    words = line.decode().replace(",", " ").split()
+    if not words:
+        return 0
+    w = words[0]
+    if len(words) == 1 and len(w) == 1 and (w in KEYSTR or w.upper() in MOVE):
+        return 0
+    return 1
+
+
+def _pool(rng):
+    def num(lo, hi, whole=False):
+        return str(rng.randint(lo, hi)) if whole else "%g" % round(rng.uniform(lo, hi), 2)
+
+    out = []
+    for _ in range(600):
+        k = rng.random()
+        if k < 0.35:
+            args = [num(-3, 3), num(-3, 3), num(-12, 12), num(0, 4), num(5, 80), num(0, 2, True)]
+            line = "walk " + " ".join(args[:rng.randint(3, 6)])
+        elif k < 0.55:
+            args = [num(-3, 3), num(-3, 3), num(-3, 3), num(-20, 20), num(-10, 10), num(-10, 10), num(5, 80)]
+            line = "pose " + " ".join(args[:rng.randint(6, 7)])
+        else:
+            line = rng.choice([
+                "stop", "stand", "estop", "relax", "torque on", "torque off", "status", "help",
+                "help walk", "gait crawl", "gait dualpod", "gait trot", "speed %s" % num(5, 80),
+                "timeout %s" % num(0, 3), "rate 25", "rate 50", "rate 100", "Stop",
+                "STAND", "walk 6 6 0", "pose 5 5 5 30 15 15"])
+        out.append(line.encode())
+    return out
+
+
+POOL = _pool(random.Random(1))
+TOKENS = ["0", "1", "-1", "2.5", "6", "-6", "30", "1e2", "nan", "inf", "x", "+3", "1e39", "0.001",
+          "80", "1000", "on", "off", "crawl", ",", "walk", "pose", "stop", "F", "S", "\t"]
+TERMS = (b"\r\n", b"\n", b"\r")
+
+
+def item(n, raw):
+    """One stream item from a number and some bytes (cheap to draw, shrinks towards a valid line):
+    (kind, data, terminator), kind "line" (a typed line), "keys" (bare drive keys) or "gap"."""
+    k, term, m = n % 16, TERMS[(n >> 4) % 3], n >> 6
+    if k < 5:
+        return "line", POOL[m % len(POOL)], term
+    if k < 7:
+        return "line", raw, term
+    if k < 8:  # a burst of one-byte lines (a flood of events in one read)
+        return "line", b"\n".join(raw[i:i + 1] for i in range(len(raw))), term
+    if k < 10:
+        return "line", " ".join(TOKENS[b % len(TOKENS)] for b in raw[:8]).encode(), term
+    if k < 13:
+        keys = KEYSTR[m % 20] + KEYSTR[(m // 20) % 20] * ((m // 400) % 2)
+        if keys[:2].lower() in PAIRS:  # "LI" could begin "limit": not a run of keys
+            keys = keys[0]
+        return "keys", keys.encode(), b"\r\n" if m % 3 == 0 else b""
+    return "gap", m % 701, b""
+
+
+ITEM = st.builds(item, st.integers(0, 1 << 24), st.binary(max_size=32))
+
+
+FUZZ_STOOD = Robot()
+FUZZ_RISING = Robot(stand=False)
+assert FUZZ_RISING.ctl.command("torque", ("on",)) == "ok torque on, standing up"
+
+
+@settings(max_examples=10000, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@given(st.booleans(), st.lists(ITEM, max_size=8), st.integers(1, 64))
+def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
+    note(items)
+    r = (FUZZ_STOOD if stand_first else FUZZ_RISING).clone()  # torque on; stood up or not yet
+    ctl = r.ctl
+    expected = [0]
+    burst = b""
+
+    def flush():
+        lines = re.split(rb"[\r\n]", burst)
+        expected[0] += sum(line_replies(l) for l in lines[:-1])
+        assert lines[-1] == b"" or set(lines[-1]) <= set(KEYB)  # a bare key run, taken by gap()
+        for i in range(0, len(burst), chunk):
+            ctl.feed(burst[i:i + chunk], r.now)
+        ctl.poll(r.now)
+
+    def gap(ms):
+        end = r.now + ms
+        while r.now < end:
+            r.tick()
+
+    for kind, data, term in items:
+        if kind != "gap":
+            burst += data + term
+        if kind == "gap" or (kind == "keys" and not term):
+            flush()
+            burst = b""
+            gap(data if kind == "gap" else 80)  # a bare key is taken after key_wait_ms
+    flush()
+    # Whatever happened, "stop" is answered and every motion comes to an end.
+    assert ctl.feed(b"stop\r\n", r.now) is None
+    assert r.settle(120), (ctl.mode, ctl.motion)
+    replies = r.replies()
+    assert len(replies) == expected[0] + 1, replies
+    for t in replies:
+        assert t == "ok" or t.startswith("ok ") or t.startswith("err "), t
+    if ctl.torque:
+        # and it can always get back onto its default stance
+        before = len(r.replies())
+        ctl.feed(b"stand\r\n", r.now)
+        assert len(r.replies()) == before + 1
+        assert r.settle(120), (ctl.mode, ctl.motion)
+        if r.replies()[-1].startswith("ok"):
+            assert ctl.mode == "idle"
+    for leg in range(4):
+        p = ctl.traj.pos[leg]
+        assert ctl.kin.check_point(leg, p[0], p[1], p[2]) == 0
+    faults = [t for t in r.notices() if t.startswith("! fault")]
+    assert faults == [], faults
+    assert ctl.errors == 0
+    assert_in_limits(r.bus.frames)
