@@ -172,3 +172,32 @@ def test_a_servo_fault_stops_the_robot_and_refuses_motion_until_cleared(tmp_path
     if expect in ("overheating 75 C", "overload"):
         assert s.u16(34) == 1023  # the shutdown's zeroed torque limit was restored
     assert rig.say("walk 2.5 0 0 3 30 1").startswith("ok walk")
+
+
+def test_teach_capture_save_end_to_end_in_the_simulator(tmp_path):
+    """The runner: a miscalibrated robot is calibrated from the phone, the file survives a reboot."""
+    from tools.sim.runner import Simulation, parse_script
+    script = "teach\n@hold-calibration-pose\ncapture\n@release\n@wait 3\nsave\n"
+    sim = Simulation(parse_script(script), zero_error=5, seed=4, flash_dir=str(tmp_path))
+    m = sim.run()
+    assert any(r.startswith("ok captured") for r in m["replies"]), m["replies"]
+    assert "ok saved to calib.json" in m["replies"]
+    true = sim.bus.true_centres()
+    reboot = Simulation(parse_script("calib\n"), zero_error=5, seed=4, flash_dir=str(tmp_path))
+    m2 = reboot.run()
+    assert not any(n.startswith("! warning") for n in m2["notices"])
+    calib = next(r for r in m2["replies"] if r.startswith("ok id:centre"))
+    ids = RobotConfig().servo_ids
+    for sid, c in zip(ids, true):
+        assert " %d:%d" % (sid, c) in calib
+
+
+def test_scripted_servo_faults_in_the_simulator():
+    from tools.sim.runner import Simulation, parse_script
+    script = ("walk 2.5 0 0 3 30 0\n@wait 0.3\n@servo 7 voltage 10.2\n@wait 3\nwalk 2.5 0 0 3 30 1\n"
+              "@servo 7 voltage 14.8\n@wait 1\nwalk 2.5 0 0 3 30 1\n@wait done\n")
+    m = Simulation(parse_script(script)).run()
+    assert "! fault: servo 7 battery low 10.2 V (min 11.0); stopping, motion refused until it clears" in m["notices"]
+    assert "err servo 7 battery low 10.2 V (min 11.0): motion refused until it clears" in m["replies"]
+    assert "! servo 7 fault cleared" in m["notices"]
+    assert m["replies"][-2].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycles"

@@ -4,8 +4,10 @@ import json
 import math
 import os
 import runpy
+import shutil
 import socket
 import sys
+import tempfile
 import time as _time
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -50,17 +52,26 @@ def parse_script(text):
             actions.append(("send", bytes.fromhex(arg)))
         elif word in ("hold-calibration-pose", "release"):
             actions.append((word, None))
+        elif word == "servo":
+            parts = arg.split()
+            if len(parts) != 3 or parts[1] not in SERVO_SETTINGS:
+                raise ValueError("line %d: @servo ID temperature C | voltage V | error BITS" % n)
+            actions.append(("servo", (int(parts[0]), parts[1], float(parts[2]))))
         else:
             raise ValueError("line %d: unknown directive @%s" % (n, word))
     return actions
+
+
+SERVO_SETTINGS = ("temperature", "voltage", "error")
 
 
 class Simulation:
     """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo)."""
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
-                 tcp=None, video=False):
+                 tcp=None, video=False, flash_dir=None):
         self.actions = list(actions)
+        self.flash_dir = flash_dir  # the board's /flash (calib.json); None: a fresh empty one
         self.link = tcp          # a TcpLink: run in real time, bytes to and from its client
         self.video = video       # record frames of the twin (offscreen GL)
         self.recorder = None
@@ -242,6 +253,16 @@ class Simulation:
                 self._push_goals()  # the twin goes limp (nobody holds it up in there)
         elif kind == "release":
             self.bus.hold_pose = None
+        elif kind == "servo":
+            sid, what, value = arg
+            s = self.bus.servos.get(sid)
+            if s is not None:
+                if what == "temperature":
+                    s.t[43] = int(value)
+                elif what == "voltage":
+                    s.t[42] = int(round(value * 10))
+                else:
+                    s.forced_error = int(value)
 
     # ---- the body ---------------------------------------------------------------------
 
@@ -368,10 +389,18 @@ class Simulation:
 
             machine.UART = WiredUART
             self.wall0 = wall0 = _time.perf_counter()
+            cwd = os.getcwd()
+            flash = self.flash_dir or tempfile.mkdtemp(prefix="sim-flash-")
+            os.makedirs(flash, exist_ok=True)
+            os.chdir(flash)  # the board runs main.py in /flash
             try:
                 runpy.run_path(os.path.join(FIRMWARE, "main.py"), run_name="__main__")
             except SimEnd:
                 pass
+            finally:
+                os.chdir(cwd)
+                if not self.flash_dir:
+                    shutil.rmtree(flash, ignore_errors=True)
             machine.UART = orig_uart
             self._check_events()
             self._collect_bt(self.now_us // 1000)
@@ -533,6 +562,8 @@ def main(argv=None):
     ap.add_argument("--servo-zero-error", type=int, default=0, metavar="UNITS",
                     help="perturb each servo's true zero by up to +-UNITS (seeded)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--flash", metavar="DIR",
+                    help="folder standing for the board's flash (calib.json); default: empty")
     ap.add_argument("--metrics", help="write the metrics JSON here")
     ap.add_argument("--bus-log", help="write the raw servo bus bytes here")
     ap.add_argument("--bt-log", help="write what the firmware sent back here")
@@ -565,7 +596,7 @@ def main(argv=None):
         link = TcpLink(args.tcp)
         print("listening on 127.0.0.1:%d (real time)" % link.port, flush=True)
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
-                     tcp=link, video=bool(args.video))
+                     tcp=link, video=bool(args.video), flash_dir=args.flash)
     try:
         metrics = sim.run()
     finally:
