@@ -23,6 +23,7 @@ KEY_TURN = 8.0             # deg per drive key step
 KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
 KEY_MAX_SPEED = 60.0       # cm/s at key speed q
 COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
+HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us)
 RATES = (25, 50, 100)
 FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 16)
 
@@ -423,11 +424,12 @@ class Controller:
         hz = int(a[0])
         if hz not in RATES or hz != a[0]:
             return bt_cmd.err("rate must be 25, 50 or 100 Hz")
-        need = self.bus_us + COMPUTE_BUDGET_US
+        bus = self.bus_us + (self.health_us() if self.health is not None else 0)
+        need = bus + COMPUTE_BUDGET_US
         period = 1000000 // hz
         if need > period:
             return bt_cmd.err("rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
-                hz, need, self.bus_us, COMPUTE_BUDGET_US, period))
+                hz, need, bus, COMPUTE_BUDGET_US, period))
         if self._moving():
             return bt_cmd.err("busy: %s; send 'stop' first" % self.mode)
         self.cfg.tick_hz = hz
@@ -436,6 +438,11 @@ class Controller:
         if self.on_rate is not None:
             self.on_rate(hz)
         return bt_cmd.ok("rate %d Hz" % hz)
+
+    def health_us(self):
+        """Bus time of the per-tick health READ: request, the servo's return delay, reply."""
+        baud = self.cfg.servo_baud
+        return rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
 
     def cmd_status(self, a):
         return bt_cmd.ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (

@@ -201,3 +201,20 @@ def test_scripted_servo_faults_in_the_simulator():
     assert "err servo 7 battery low 10.2 V (min 11.0): motion refused until it clears" in m["replies"]
     assert "! servo 7 fault cleared" in m["notices"]
     assert m["replies"][-2].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycles"
+
+
+def test_rate_is_refused_when_the_bus_cannot_carry_it(tmp_path):
+    rig = Rig(tmp_path)
+    # 57600 baud: SYNC WRITE 11.8 ms + health read 3.6 ms + 6 ms compute > 20 ms
+    assert rig.say("rate 50") == ("err rate 50 Hz needs 21432 us per tick (bus 15432 + compute 6000) "
+                                  "but the period is 20000 us; raise the servo baud")
+    assert rig.say("rate 100").startswith("err rate 100 Hz needs")
+    assert rig.ctl.cfg.tick_hz == 25
+    rig.cfg.servo_baud = 1000000  # servos and board moved to 1 Mbps
+    rig.ctl.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), 1000000)
+    armed = []
+    rig.ctl.on_rate = armed.append
+    assert rig.say("rate 100") == "ok rate 100 Hz"
+    assert armed == [100] and rig.ctl.traj.period == 0.01
+    assert rig.say("walk 2.5 0 0").startswith("ok walk")
+    assert rig.say("rate 25").startswith("err busy: walk")
