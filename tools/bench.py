@@ -1,6 +1,7 @@
 """`make bench`: the thesis's chapter IV measurements repeated on the MuJoCo twin, beside its numbers."""
 import argparse
 import contextlib
+import hashlib
 import importlib
 import io
 import json
@@ -75,12 +76,17 @@ def _sample_at(samples, t):
     return best
 
 
-def measure(sim):
-    """Body motion from the moment the command was answered to the end of the run."""
+def walk_window(sim):
+    """(t0, t1) s: the 'ok walk' / 'ok pose' reply and the first 'walk done' / 'pose reached'."""
     t0 = next(t for t, r in zip(sim.reply_times, sim.replies) if r.startswith("ok walk")
               or r.startswith("ok pose"))
     done = [t for t, n in sim.notices if "walk done" in n or "pose reached" in n]
-    t1 = done[0] if done else sim.samples[-1]["t"]
+    return t0, (done[0] if done else sim.samples[-1]["t"])
+
+
+def measure(sim):
+    """Body motion from the moment the command was answered to the end of the run."""
+    t0, t1 = walk_window(sim)
     a, b, end = _sample_at(sim.samples, t0), _sample_at(sim.samples, t1), sim.samples[-1]
     dx = (end["pos_cm"][0] - a["pos_cm"][0]) / 100
     dy = (end["pos_cm"][1] - a["pos_cm"][1]) / 100
@@ -90,7 +96,7 @@ def measure(sim):
             "heading_deg": math.degrees(end["rpy"][2] - a["rpy"][2]),
             "roll_deg": math.degrees(end["rpy"][0]), "pitch_deg": math.degrees(end["rpy"][1]),
             "yaw_deg": math.degrees(end["rpy"][2] - a["rpy"][2]),
-            "slip_m": end["slip_m"] - a["slip_m"]}
+            "slip_m": end.get("slip_m", 0.0) - a.get("slip_m", 0.0)}  # no slip without physics
 
 
 def run_script(job):
@@ -169,6 +175,427 @@ def _foot_in_body(twin, leg, np):
     return rot.T @ (np.array(twin.foot_positions()[leg]) - d.xpos[twin._torso])
 
 
+# ---- issue 7 (calibration from the phone) and issue 8 (trot vs dualpod) -------------------
+
+CAL_SEEDS = list(range(1, 7))
+CAL_UNITS = 4
+CAL_WAITS = [1 + 0.25 * k for k in range(8)]  # s before the walk: samples the twin's scatter
+CAL_TARGET_DEG = 1.5
+CAL_WALK = (2.8, 40, 14)                       # table 4.8's 1.5 m walk at 40 cm/s
+CAPTURE = ("teach\n@wait 0.5\n@hold-calibration-pose\n@wait 0.5\ncapture\n@release\n"
+           "@wait done\n")                     # @wait done: until '! standing' after capture
+GAIT_STEPS = (2.5, 2.8)
+GAIT_SPEEDS = TRAJ_SPEEDS
+GAIT_WAITS = CAL_WAITS
+GAIT_RATES = (50, 100)
+GAIT_DISTANCE = (2.5, 30, 10)                  # 10 cycles = 4 x 10 x 2.5 cm = 100 cm
+
+
+def walk_line(x, speed, cycles):
+    """A straight walk of `cycles` cycles of step x cm at speed cm/s, then wait for its end."""
+    return "walk %g 0 0 %g %g %d\n@wait done\n" % (x, LIFT, speed, cycles)
+
+
+def calib_script(wait, calibrate):
+    """Table 4.8's walk `wait` s after standing; calibrate: teach + capture from the phone first."""
+    return (SETTLE + CAPTURE if calibrate else "") + "@wait %g\n" % wait + walk_line(*CAL_WALK)
+
+
+def gait_script(gait_name, hz, walk, wait=1.0):
+    """`gait NAME`, `rate HZ` unless 25, then the walk, `wait` s after standing."""
+    rate = "rate %d\n" % hz if hz != 25 else ""
+    return "@wait %g\ngait %s\n%s%s" % (wait, gait_name, rate, walk)
+
+
+def simulate(script, zero_error, seed, physics="mujoco"):
+    """One scripted run -> (Simulation, metrics), the firmware's prints dropped. With the twin,
+    sim.tracked gets (t, twin joint angles, goal angles, feet touching) at every SYNC WRITE."""
+    from tools.sim.runner import Simulation, parse_script
+    sim = Simulation(parse_script(script), physics=physics, zero_error=zero_error, seed=seed)
+    sim.tracked = []
+    sample = sim.on_sync
+
+    def on_sync():
+        sample()
+        if sim.twin is not None:
+            sim.tracked.append((sim.samples[-1]["t"], sim.twin.joint_angles(), sim.joint_angles(),
+                                sum(sim.twin.foot_contacts())))
+
+    sim.on_sync = on_sync
+    with contextlib.redirect_stdout(io.StringIO()):
+        m = sim.run()
+    return sim, m
+
+
+def tracking(sim, t0, t1):
+    """(RMS deg of each joint minus the goal sent one tick before, mean feet down) in [t0, t1]."""
+    w = [x for x in sim.tracked if t0 <= x[0] <= t1]
+    if len(w) < 2:
+        return 0.0, 0.0
+    lag = [a - g for prev, cur in zip(w, w[1:]) for a, g in zip(cur[1], prev[2])]
+    return math.degrees(_rms(lag)), _mean(x[3] for x in w)
+
+
+def run_extra(job):
+    """Worker: (key, script, zero_error, seed, physics) -> (key, measurements + replies checked)."""
+    key, script, zero_error, seed, physics = job
+    sim, m = simulate(script, zero_error, seed, physics)
+    out = measure(sim)
+    t0, t1 = walk_window(sim)
+    walk = [s for s in sim.samples if t0 <= s["t"] <= t1]
+    true = sim.bus.true_centres()
+    goals = [tuple(u - c for u, c in zip(s["units"], true)) for s in walk]
+    lag, feet = tracking(sim, t0, t1)
+    captured = [r for r in sim.replies if r.startswith("ok captured")]
+    read = [int(p.split(":")[1]) for p in captured[0].split()[2:14]] if captured else None
+    # The twin flags a fall whenever the body touches the floor: `teach` (torque off) always
+    # does that, so for calibration runs only the walk counts (body down or tilted from t0 on).
+    limp = "teach" in script
+    out.update(fell=_fell_from(sim, t0) if limp else m.get("fell", False),
+               twin_fell_flag=m.get("fell", False), cycles=m["cycles"], overruns=m["overruns"],
+               roll_rms_deg=m.get("roll_rms_deg", 0.0), pitch_rms_deg=m.get("pitch_rms_deg", 0.0),
+               foot_slip_m=m.get("foot_slip_m", 0.0),
+               walk_roll_rms_deg=_rms(math.degrees(s["rpy"][0]) for s in walk),
+               walk_pitch_rms_deg=_rms(math.degrees(s["rpy"][1]) for s in walk),
+               joint_lag_rms_deg=lag, feet_down_mean=feet,
+               goals_sha=hashlib.sha1(repr(goals).encode()).hexdigest()[:16],
+               captured_ok=bool(captured) if "capture" in script else None,
+               captured_true=read == true if "capture" in script else None,
+               rate_reply=next((r for r in sim.replies if _rate_reply(r)), None),
+               errors=[r for r in sim.replies if r.startswith("err") and not _rate_reply(r)],
+               wall_s=sim.wall_seconds, sim_s=m["sim_seconds"],
+               faults=[n for n in m["notices"] if n.startswith("! fault")])
+    return key, out
+
+
+def _fell_from(sim, t0, tilt=math.radians(45)):
+    """Body below half its height at t0, or tilted over 45 deg, at any sample from t0 on."""
+    z0 = _sample_at(sim.samples, t0)["pos_cm"][2]
+    return any(s["pos_cm"][2] < z0 / 2 or abs(s["rpy"][0]) > tilt or abs(s["rpy"][1]) > tilt
+               for s in sim.samples if s["t"] >= t0)
+
+
+def _rate_reply(line):
+    """True for the reply to a `rate` command ('ok rate ...' or 'err rate ...')."""
+    return line.split(" ", 2)[1:2] == ["rate"]
+
+
+def _rms(xs):
+    xs = list(xs)
+    return math.sqrt(sum(x * x for x in xs) / len(xs)) if xs else 0.0
+
+
+def probe_rates(rates=GAIT_RATES):
+    """{hz: the firmware's reply to `rate HZ`} while standing idle (kinematic run, no physics)."""
+    out = {}
+    for hz in rates:
+        sim, _ = simulate(SETTLE + "rate %d\n" % hz, 0, 0, "none")
+        out[hz] = next(r for r in sim.replies if _rate_reply(r))
+    return out
+
+
+def gait_configs(rates):
+    """(label, gait, Hz) compared in issue 8: dualpod and trot at 25 Hz, trot at accepted rates."""
+    return [("dualpod", "dualpod", 25), ("trot", "trot", 25)] + [
+        ("trot_%dhz" % hz, "trot", hz) for hz, reply in sorted(rates.items()) if reply.startswith("ok")]
+
+
+def calib_jobs(seeds=CAL_SEEDS, waits=CAL_WAITS, physics="mujoco"):
+    """Issue 7 runs: per seed the walk before and after a phone calibration; the exact robot."""
+    out = [(("cal_ref", w), calib_script(w, True), 0, 0, physics) for w in waits]
+    for s in seeds:
+        for w in waits:
+            out.append((("cal_before", s, w), calib_script(w, False), CAL_UNITS, s, physics))
+            out.append((("cal_after", s, w), calib_script(w, True), CAL_UNITS, s, physics))
+    return out
+
+
+def gait_jobs(rates, steps=GAIT_STEPS, speeds=GAIT_SPEEDS, waits=GAIT_WAITS, physics="mujoco"):
+    """Issue 8 runs per gait: a ~2 m speed sweep per step, 10 cycles, the 1.5 m heading walk."""
+    out = []
+    for label, name, hz in gait_configs(rates):
+        for s in steps:
+            for v in speeds:
+                walk = walk_line(s, v, math.ceil(200 / (4 * s)))
+                out.append((("gait", label, "speed", s, v), gait_script(name, hz, walk), 0, 0, physics))
+        out.append((("gait", label, "distance"), gait_script(name, hz, walk_line(*GAIT_DISTANCE)),
+                    0, 0, physics))
+        for w in waits:
+            out.append((("gait", label, "heading", w), gait_script(name, hz, walk_line(*CAL_WALK), w),
+                        0, 0, physics))
+    return out
+
+
+def calib_summary(r, seeds=CAL_SEEDS, waits=CAL_WAITS):
+    """Per seed: heading before / after the phone calibration vs the exact robot (deg)."""
+    ref = [r[("cal_ref", w)]["heading_deg"] for w in waits]
+    out = {"ref_mean_deg": _mean(ref), "ref_sd_deg": _sd(ref), "ref_runs_deg": ref,
+           "target_deg": CAL_TARGET_DEG, "seeds": {}}
+    for s in seeds:
+        before = [r[("cal_before", s, w)]["heading_deg"] for w in waits]
+        runs = [r[("cal_after", s, w)] for w in waits]
+        after = [m["heading_deg"] for m in runs]
+        diff = abs(_mean(after) - _mean(ref))
+        se = math.sqrt((_sd(after) ** 2 + _sd(ref) ** 2) / len(waits))
+        out["seeds"][s] = {
+            "before_deg": _mean(before), "before_sd": _sd(before),
+            "after_deg": _mean(after), "after_sd": _sd(after), "after_vs_ref_deg": diff,
+            "se_deg": se, "holds": diff <= CAL_TARGET_DEG,
+            "paired_within": sum(1 for a, b in zip(after, ref) if abs(a - b) <= CAL_TARGET_DEG),
+            "captured_ok": all(m["captured_ok"] for m in runs),
+            "captured_true": all(m["captured_true"] for m in runs),
+            "goals_as_ref": all(m["goals_sha"] == r[("cal_ref", w)]["goals_sha"]
+                                for m, w in zip(runs, waits)),
+            "falls": sum(1 for m in runs if m["fell"])}
+    return out
+
+
+def table_calibration(r, seeds=CAL_SEEDS, waits=CAL_WAITS):
+    """Issue 7's table: per seed, before / after calibration and the distance to the exact robot."""
+    c = calib_summary(r, seeds, waits)
+    rows = []
+    for s, d in c["seeds"].items():
+        rows.append([s, d["before_deg"], d["before_sd"], d["after_deg"], d["after_sd"],
+                     d["after_vs_ref_deg"], d["se_deg"], "yes" if d["holds"] else "no",
+                     "%d/%d" % (d["paired_within"], len(waits)),
+                     "yes" if d["captured_ok"] and d["captured_true"] else
+                     ("ok captured, values off" if d["captured_ok"] else "NO"),
+                     "yes" if d["goals_as_ref"] else "no"])
+    rows.append(["exact zeros (ref)", "", "", c["ref_mean_deg"], c["ref_sd_deg"], "", "", "", "",
+                 "yes" if all(r[("cal_ref", w)]["captured_ok"] for w in waits) else "NO", ""])
+    ds = list(c["seeds"].values())
+    rows.append(["mean |.|", _mean(abs(d["before_deg"]) for d in ds), "",
+                 _mean(abs(d["after_deg"]) for d in ds), "", _mean(d["after_vs_ref_deg"] for d in ds),
+                 "", "%d/%d" % (sum(d["holds"] for d in ds), len(ds)),
+                 "%d/%d" % (sum(d["paired_within"] for d in ds), len(ds) * len(waits)), "", ""])
+    held = sum(d["holds"] for d in ds)
+    notes = [
+        "Each seed is one robot with true servo zeros off by up to +-%d units. 'before': table "
+        "4.8's walk (step %g cm, speed %g cm/s, %d cycles, 1.57 m) as it is; 'after': `teach`, "
+        "`@hold-calibration-pose`, `capture`, `@release`, `@wait done` (until '! standing'), "
+        "then the same walk; 'ref': the exact robot (zero_error=0) with the after-script. Every "
+        "heading is the mean of %d runs that start the walk %s s after standing (sd = their "
+        "spread); '+-' is one standard error of after - ref." % (
+            CAL_UNITS, CAL_WALK[0], CAL_WALK[1], CAL_WALK[2], len(waits),
+            ", ".join("%g" % w for w in waits)),
+        "'ok captured = true zeros': capture replied 'ok captured' in every run and the 12 values "
+        "it read are the true zeros. 'walk goals = ref's': every servo goal of the walk, relative "
+        "to that servo's true zero, equals the exact robot's on every tick (the calibration is "
+        "complete: the firmware commands the same joint angles). Falls during the walks (body "
+        "below half its height or tilted over 45 deg): %d of %d runs; the twin's own fall flag is "
+        "set in every run with `teach`, where the limp body lies on the floor until capture." % (
+            sum(d["falls"] for d in ds) + sum(1 for w in waits if r[("cal_ref", w)]["fell"])
+            + sum(1 for s in seeds for w in waits if r[("cal_before", s, w)]["fell"]),
+            len(waits) * (2 * len(seeds) + 1)),
+        "Target: after calibration the heading is within %.1f deg of the exact robot's: holds for "
+        "%d of %d seeds. %s" % (
+            CAL_TARGET_DEG, held, len(ds),
+            "The twin cannot resolve it: the exact robot itself ends its 1.5 m walk anywhere "
+            "between %.1f and %.1f deg (sd %.1f) depending only on when the walk starts (the state "
+            "differs by micrometres; with ~%.1f m of foot slip per walk the heading is chaotic), so "
+            "single runs scatter by several degrees and %d-run means still carry +-%.1f deg. "
+            "Before calibration the error is systematic (mean |.| %.1f deg); after it, what is "
+            "left is that scatter." % (
+                min(c["ref_runs_deg"]), max(c["ref_runs_deg"]), c["ref_sd_deg"],
+                _mean(r[("cal_ref", w)]["slip_m"] for w in waits), len(waits),
+                _mean(d["se_deg"] for d in ds), _mean(abs(d["before_deg"]) for d in ds))
+            if held < len(ds) else "")]
+    return ("Calibration from the phone (issue 7): heading over 1.5 m before / after `capture`",
+            ["seed", "before deg", "before sd", "after deg", "after sd", "|after - ref| deg",
+             "+- (1 se)", "within %.1f deg" % CAL_TARGET_DEG, "paired runs within",
+             "ok captured = true zeros", "walk goals = ref's"], rows, notes)
+
+
+def gait_summary(r, label, steps=GAIT_STEPS, speeds=GAIT_SPEEDS, waits=GAIT_WAITS):
+    """One gait configuration's issue 8 numbers (speeds m/s, distance cm, angles deg, slip m)."""
+    runs = [m for k, m in r.items() if k[:2] == ("gait", label)]
+    sweep = {s: {v: r[("gait", label, "speed", s, v)]["speed_mps"] for v in speeds} for s in steps}
+    top = {s: max(sweep[s].items(), key=lambda kv: kv[1]) for s in steps}
+    dist = r[("gait", label, "distance")]
+    head = [r[("gait", label, "heading", w)] for w in waits]
+    nominal = 4 * GAIT_DISTANCE[0] * GAIT_DISTANCE[2]
+    return {"top_speed_mps": max(t[1] for t in top.values()),
+            "top_speed_by_step": {s: {"mps": t[1], "at_cmps": t[0]} for s, t in top.items()},
+            "sweep_mps": sweep,
+            "distance_10_cycles_cm": 100 * dist["distance_m"],
+            "distance_10_cycles_plan_cm": plan_distance_cm(*_gait_of(label, r)),
+            "distance_err_pct": 100 * (100 * dist["distance_m"] - nominal) / nominal,
+            "heading_mean_deg": _mean(m["heading_deg"] for m in head),
+            "heading_abs_mean_deg": _mean(abs(m["heading_deg"]) for m in head),
+            "heading_sd_deg": _sd(m["heading_deg"] for m in head),
+            "roll_rms_deg": _mean(m["roll_rms_deg"] for m in head),
+            "pitch_rms_deg": _mean(m["pitch_rms_deg"] for m in head),
+            "walk_roll_rms_deg": _mean(m["walk_roll_rms_deg"] for m in head),
+            "walk_pitch_rms_deg": _mean(m["walk_pitch_rms_deg"] for m in head),
+            "foot_slip_m": dist["foot_slip_m"],
+            "joint_lag_rms_deg": dist["joint_lag_rms_deg"], "feet_down_mean": dist["feet_down_mean"],
+            "slip_per_m": _mean(m["foot_slip_m"] / max(m["distance_m"], 1e-6) for m in head),
+            "falls": sum(1 for m in runs if m["fell"]), "runs": len(runs),
+            "overruns": max(m["overruns"] for m in runs),
+            "errors": sorted({e for m in runs for e in m["errors"]}),
+            "faults": sorted({f for m in runs for f in m["faults"]})}
+
+
+def _gait_of(label, r):
+    """(gait name, Hz) of a configuration label."""
+    return next((name, hz) for lb, name, hz in gait_configs(r[("rates",)]) if lb == label)
+
+
+def gaits_json(r, **kw):
+    """bench.json's "gaits": {"dualpod": {...}, "trot": {..., "rates", "rate_50": {...}}}."""
+    rates = r[("rates",)]
+    out = {}
+    for label, name, hz in gait_configs(rates):
+        g = dict(gait_summary(r, label, **kw), gait=name, rate_hz=hz)
+        if label == name:
+            out[name] = g
+        else:
+            out["trot"]["rate_%d" % hz] = g
+    out["trot"]["rates"] = {str(hz): reply for hz, reply in rates.items()}
+    return out
+
+
+def _verdict(ok):
+    return "holds" if ok else "does NOT hold"
+
+
+def table_gaits(r, steps=GAIT_STEPS, speeds=GAIT_SPEEDS, waits=GAIT_WAITS):
+    """Issue 8's table: one row per gait configuration, the targets in the notes."""
+    rates = r[("rates",)]
+    cfgs = gait_configs(rates)
+    g = {label: gait_summary(r, label, steps, speeds, waits) for label, _, _ in cfgs}
+    d = g["dualpod"]
+    rows = []
+    for label, name, hz in cfgs:
+        x = g[label]
+        rows.append([name, hz] + ["%.3f @ %d" % (x["top_speed_by_step"][s]["mps"],
+                                                 x["top_speed_by_step"][s]["at_cmps"]) for s in steps]
+                    + [x["top_speed_mps"] / d["top_speed_mps"], plan_distance_cm(name, hz),
+                       x["distance_10_cycles_cm"],
+                       x["distance_err_pct"], x["heading_mean_deg"], x["heading_abs_mean_deg"],
+                       x["heading_sd_deg"], x["roll_rms_deg"], x["pitch_rms_deg"],
+                       x["foot_slip_m"], x["foot_slip_m"] / d["foot_slip_m"], x["slip_per_m"],
+                       x["joint_lag_rms_deg"], x["feet_down_mean"], "%d/%d" % (x["falls"], x["runs"])])
+    trots = [(label, hz) for label, name, hz in cfgs if name == "trot"]
+    ticks, swing_s = trot_floor()
+    floor = max(ticks, math.ceil(swing_s / 0.04 - 1e-9))  # swing ticks at 25 Hz
+    speed_ok = ["%s Hz %.2fx: %s" % (hz, g[lb]["top_speed_mps"] / d["top_speed_mps"],
+                                     _verdict(g[lb]["top_speed_mps"] >= 1.5 * d["top_speed_mps"]))
+                for lb, hz in trots]
+    dist_ok = ["%s %s Hz %.1f cm: %s" % (name, hz, g[lb]["distance_10_cycles_cm"],
+                                         _verdict(abs(g[lb]["distance_err_pct"]) <= 5))
+               for lb, name, hz in cfgs]
+    slip_ok = ["%s Hz %.2fx: %s" % (hz, g[lb]["foot_slip_m"] / d["foot_slip_m"],
+                                    _verdict(g[lb]["foot_slip_m"] <= 0.5 * d["foot_slip_m"]))
+               for lb, hz in trots]
+    notes = [
+        "Same robot (exact zeros), servo limits and steps. 'top m/s step S @ v': the best body "
+        "speed (travel from 'ok walk' to '! walk done' over that time) of a sweep of commanded "
+        "speed %d..%d cm/s over about 2 m (%s cycles). Distance: 10 cycles of step %g cm at %g "
+        "cm/s (aim 100 cm); 'plan': what the firmware's gait commands (the planted feet's travel "
+        "in the body frame, integrated without the twin). 'joint lag': RMS over the 10-cycle walk "
+        "of each twin joint minus the goal sent the tick before (where feed-forward means it to "
+        "be); 'feet down': mean number of feet touching the floor during that walk. Heading, "
+        "roll/pitch RMS (twin metrics, from '! standing' to the end of the run) and slip per m: mean of %d runs of table 4.8's 1.5 m walk (step %g, %g cm/s, "
+        "%d cycles) started %s s after standing; 'heading sd' is their spread. Foot slip m: "
+        "foot_slip_m of the 10-cycle walk." % (
+            speeds[0], speeds[-1], "/".join("%d" % math.ceil(200 / (4 * s)) for s in steps),
+            GAIT_DISTANCE[0], GAIT_DISTANCE[1], len(waits), CAL_WALK[0], CAL_WALK[1], CAL_WALK[2],
+            ", ".join("%g" % w for w in waits)),
+        "Targets: trot top speed >= 1.5x dualpod's: " + "; ".join(speed_ok) + ". Distance within "
+        "5 % of 100 cm: " + "; ".join(dist_ok) + ". Trot foot slip <= half of dualpod's: "
+        + "; ".join(slip_ok) + ".",
+        "Where the trot's distance goes: the firmware plans %.1f cm for its 10 cycles, but in the "
+        "twin its joints trail the goal sent the tick before by %.1f deg RMS (dualpod %.1f) and "
+        "%.2f feet touch the floor on average (dualpod %.2f; a trot means 2): the servos do not "
+        "keep up with its larger per-tick moves, the stroke shortens and the planted feet slide." % (
+            plan_distance_cm("trot"), g["trot"]["joint_lag_rms_deg"], d["joint_lag_rms_deg"],
+            g["trot"]["feet_down_mean"], d["feet_down_mean"]),
+        "Rates: " + "; ".join("`rate %d` -> \"%s\"" % kv for kv in sorted(rates.items())) + ". "
+        + rate_note(rates),
+        "Trot timing at 25 Hz: a swing takes at least %d ticks (MIN_SWING_TICKS %d, MIN_SWING_S "
+        "%g s) and at duty 0.5 the stance as long, so a cycle is at least %d ticks = %.2f s: at "
+        "most 4 x step per cycle (%s) however fast the command. Walk-only roll/pitch RMS (samples "
+        "between 'ok walk' and '! walk done'): %s." % (
+            floor, ticks, swing_s, 2 * floor, 2 * floor * 0.04, ", ".join(
+                "%.2f m/s at %g cm" % (4 * s / 100 / (2 * floor * 0.04), s) for s in steps),
+            "; ".join("%s %.2f/%.2f deg" % (lb, g[lb]["walk_roll_rms_deg"],
+                                             g[lb]["walk_pitch_rms_deg"]) for lb, _, _ in cfgs))]
+    errs = sorted({e for x in g.values() for e in x["errors"] + x["faults"]})
+    if len(cfgs) == 2:
+        notes.append("No faster trot run: the firmware refused every rate above 25 Hz.")
+    if errs:
+        notes.append("Firmware refusals or faults in these runs: " + "; ".join(errs))
+    return ("Trot vs dualpod (issue 8)",
+            ["gait", "rate Hz"] + ["top m/s step %g @ cm/s" % s for s in steps]
+            + ["top / dualpod", "10 cycles plan cm", "10 cycles cm", "err %", "heading deg", "heading |.|",
+               "heading sd", "roll rms deg", "pitch rms deg", "foot slip m", "slip / dualpod",
+               "slip per m", "joint lag deg", "feet down", "falls"], rows, notes)
+
+
+def table_gait_sweep(r, steps=GAIT_STEPS, speeds=GAIT_SPEEDS):
+    """Issue 8's speed sweep: measured body speed per commanded speed, gait and step."""
+    cfgs = gait_configs(r[("rates",)])
+    cols = [(label, name, hz, s) for s in steps for label, name, hz in cfgs]
+    rows = [[v] + [r[("gait", label, "speed", s, v)]["speed_mps"] for label, _, _, s in cols]
+            for v in speeds]
+    return ("Trot vs dualpod (issue 8): body speed m/s vs commanded speed, about 2 m",
+            ["cm/s"] + ["%s %s Hz step %g" % (name, hz, s) for _, name, hz, s in cols], rows,
+            ["dualpod: the command is the foot trajectory speed; trot: the stance foot speed "
+             "(the body's, without slip), until its tick floor caps it."])
+
+
+def plan_distance_cm(gait_name, hz=25, step=GAIT_DISTANCE[0], speed=GAIT_DISTANCE[1],
+                     cycles=GAIT_DISTANCE[2]):
+    """Body travel the firmware's gait commands (planted feet's mean travel, no slip), cm."""
+    with firmware_modules("gait", "trajectory", "robot_config") as (gait, trajectory, cfg_mod):
+        cfg = cfg_mod.RobotConfig()
+        cfg.tick_hz = hz
+        home = cfg.default_feet
+        traj = trajectory.FootTrajectories(4, cfg.period)
+        for leg in range(4):
+            traj.place(leg, *home[leg])
+        g = gait.GAITS[gait_name](traj, home)
+        g.start(*gait.walk_points(home, step, 0, 0), LIFT, speed, cycles)
+        dist, alive = 0.0, True
+        while alive:
+            before = [list(p) for p in traj.pos]
+            alive = g.update()
+            traj.advance()
+            down = [i for i in range(4) if traj.pos[i][2] == before[i][2] == home[i][2]]
+            if down:
+                dist -= sum(traj.pos[i][0] - before[i][0] for i in down) / len(down)
+    return dist
+
+
+def trot_floor():
+    """(MIN_SWING_TICKS, MIN_SWING_S) of firmware/trot.py."""
+    with firmware_modules("trot") as (trot,):
+        return trot.MIN_SWING_TICKS, trot.MIN_SWING_S
+
+
+def rate_note(rates):
+    """What the servo bus needs per tick at 57600 baud: SYNC WRITE + one health READ + compute."""
+    with firmware_modules("rx28", "controller", "robot_config") as (rx28, controller, cfg_mod):
+        baud = cfg_mod.RobotConfig().servo_baud
+        sync = rx28.wire_us(rx28.sync_write_len(12, 4), baud)
+        read = rx28.wire_us(8, baud) + rx28.wire_us(6 + 4, baud) + 500  # READ 4 bytes, 500 us delay
+        budget = controller.COMPUTE_BUDGET_US
+    need = sync + read + budget
+    accepted = [hz for hz, reply in sorted(rates.items()) if reply.startswith("ok")]
+    text = ("At %d baud a tick needs the SYNC WRITE (%d us) + the firmware's compute budget (%d us) "
+            "= %d us, and with the health READ each tick (%d us: request, reply, 500 us return "
+            "delay) %d us." % (baud, sync, budget, sync + budget, read, need))
+    over = [hz for hz in accepted if need > 1000000 // hz]
+    if over:
+        text += (" The firmware accepts %s Hz although that does not fit the %s us period with the "
+                 "health read (its check leaves the read out): firmware issue; the twin's bus is "
+                 "instant, so those runs show the gait, not the bus." % (
+                     "/".join("%d" % h for h in over), "/".join("%d" % (1000000 // h) for h in over)))
+    text += " Faster rates need the servos at 1 Mbps (board.SERVO_BAUD; not changed here)."
+    return text
+
+
 # ---- the experiments, the pool, the report --------------------------------------------------
 
 def jobs():
@@ -197,11 +624,16 @@ def jobs():
 
 def run_all(processes):
     walks, legs = jobs()
+    rates = probe_rates()
+    extras = calib_jobs() + gait_jobs(rates)
     ctx = multiprocessing.get_context("spawn")
     with ctx.Pool(processes) as pool:
         leg_async = pool.map_async(one_leg, legs)
+        extra_async = pool.map_async(run_extra, extras, chunksize=1)
         results = dict(pool.map(run_script, walks, chunksize=1))
         results.update(dict(leg_async.get()))
+        results.update(dict(extra_async.get()))
+    results[("rates",)] = rates
     return results
 
 
@@ -343,8 +775,11 @@ def table_pose(r, axis):
 
 
 def all_tables(r):
-    return [table_leg(r), table_distance(r), table_speed(r), table_step(r), table_heading(r),
-            table_miscal_seeds(r)] + [table_pose(r, ax) for ax in THESIS_POSE]
+    tables = [table_leg(r), table_distance(r), table_speed(r), table_step(r), table_heading(r),
+              table_miscal_seeds(r)] + [table_pose(r, ax) for ax in THESIS_POSE]
+    if ("rates",) in r:  # results of a bench from before issues 7 and 8 have no such runs
+        tables += [table_calibration(r), table_gaits(r), table_gait_sweep(r)]
+    return tables
 
 
 def _cell(v):
@@ -481,7 +916,36 @@ def findings(r):
         "(thesis 0.46, 0.78, 0.63)." % (poses["yaw"], poses["pitch"], poses["roll"]),
         "- The 2 m and 1.5 m walks are run in full (18 and 14 cycles of 2.8 cm), not shortened.",
     ]
+    if ("rates",) in r:
+        lines += findings_issues(r)
     return lines
+
+
+def findings_issues(r):
+    """The headline lines of issues 7 and 8."""
+    c = calib_summary(r)
+    ds = list(c["seeds"].values())
+    g = gaits_json(r)
+    d, t = g["dualpod"], g["trot"]
+    fast = [t] + [t[k] for k in sorted(t) if k.startswith("rate_") and k[5:].isdigit()]
+    return [
+        "- Calibration from the phone (issue 7): heading over 1.5 m, mean |.| over %d seeds, "
+        "%.1f deg before `capture`, %.1f deg after; exact robot %+.1f deg (sd %.1f over start "
+        "times); after within %.1f deg of it for %d/%d seeds; capture said 'ok captured' with the "
+        "true zeros in %d/%d seeds and the walk's servo goals then equal the exact robot's in %d/%d." % (
+            len(ds), _mean(abs(x["before_deg"]) for x in ds), _mean(abs(x["after_deg"]) for x in ds),
+            c["ref_mean_deg"], c["ref_sd_deg"], CAL_TARGET_DEG, sum(x["holds"] for x in ds), len(ds),
+            sum(x["captured_ok"] and x["captured_true"] for x in ds), len(ds),
+            sum(x["goals_as_ref"] for x in ds), len(ds)),
+        "- Trot vs dualpod (issue 8): top speed dualpod %.3f m/s, " % d["top_speed_mps"]
+        + ", ".join("trot at %d Hz %.3f m/s (%.2fx)" % (x["rate_hz"], x["top_speed_mps"],
+                                                        x["top_speed_mps"] / d["top_speed_mps"])
+                    for x in fast)
+        + "; 10 cycles dualpod %.1f cm, trot %.1f cm; foot slip trot / dualpod %.2f; falls %d / %d."
+        % (d["distance_10_cycles_cm"], t["distance_10_cycles_cm"],
+           t["foot_slip_m"] / d["foot_slip_m"], d["falls"], sum(x["falls"] for x in fast))
+        + " " + "; ".join("`rate %s`: %s" % (hz, t["rates"][hz])
+                          for hz in sorted(t["rates"], key=int)) + "."]
 
 
 def write_report(r, out, wall, processes):
@@ -503,9 +967,10 @@ def write_report(r, out, wall, processes):
                 ", ".join(stats["faults"]) or "none"), "", "## Findings", ""] + findings(r) + [""]
     with open(os.path.join(out, "report.md"), "w") as f:
         f.write("\n".join(head) + "\n" + "\n".join(markdown(t) for t in tables))
+    extra = {"calibration": calib_summary(r), "gaits": gaits_json(r)} if ("rates",) in r else {}
     raw = {"stats": stats, "wall_seconds": wall,
            "tables": [{"title": t[0], "header": t[1], "rows": t[2], "notes": t[3]} for t in tables],
-           "runs": {"/".join(str(p) for p in k): v for k, v in r.items()}}
+           "runs": {"/".join(str(p) for p in k): v for k, v in r.items()}, **extra}
     with open(os.path.join(out, "bench.json"), "w") as f:
         json.dump(raw, f, indent=1)
     return os.path.join(out, "report.md")
