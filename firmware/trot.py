@@ -43,7 +43,10 @@ class Trot:
     foot takes its new line at its next lift-off."""
 
     name = "trot"
-    feed_forward = True  # the controller sends each servo the speed to arrive on the next tick
+    # Servo speed feed-forward (see Controller._step): off, because in the twin servos sent
+    # exactly "arrive by the next tick" trail their goals by ~3 deg and the trot loses 30 % of
+    # its stride; with 0 (full speed) it covers its 4 steps per cycle.
+    feed_forward = False
 
     def __init__(self, traj, home):
         self.traj = traj

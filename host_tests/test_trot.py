@@ -442,3 +442,32 @@ def test_heap_per_tick_under_micropython(heap):
         assert heap[25, man]["tick"] < 1500
         assert heap[100, man]["tick"] <= heap[25, man]["tick"]
         assert heap[25, man]["gait"] < 300
+
+
+def test_feed_forward_sends_each_servo_the_speed_to_arrive_by_the_next_tick():
+    r = _robot_with_trot()
+    ctl = r.ctl
+    ctl.gaits["trot"].feed_forward = True
+    assert r.reply("walk 2.5 0 0 3 30").startswith("ok walk")
+    start = len(r.bus.frames)
+    r.tick(20)
+    assert ctl.mode == "walk"
+    frames = r.bus.frames[start - 1:]
+    moving = 0
+    for a, b in zip(frames, frames[1:]):
+        for n in range(12):
+            p0 = a[7 + 5 * n + 1] | a[7 + 5 * n + 2] << 8
+            p1 = b[7 + 5 * n + 1] | b[7 + 5 * n + 2] << 8
+            speed = b[7 + 5 * n + 3] | b[7 + 5 * n + 4] << 8
+            # units per tick -> RX-28 moving speed: 0.2933 deg/unit over 0.04 s at 0.666 deg/s per unit
+            expect = abs(p1 - p0) * 0.2933 / 0.04 / 0.666
+            assert 1 <= speed <= 1023
+            assert abs(speed - max(1, expect)) <= 0.01 * expect + 1, (n, p0, p1, speed)
+            moving += p1 != p0
+    assert moving > 100
+    ctl.gaits["trot"].feed_forward = False
+    r.reply("stop")
+    assert r.settle(10)
+    r.reply("walk 2.5 0 0 3 30 1")
+    r.tick(5)
+    assert all(f[7 + 5 * n + 3] == 0 == f[7 + 5 * n + 4] for f in r.bus.frames[-3:] for n in range(12))
