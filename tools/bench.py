@@ -207,11 +207,12 @@ def gait_script(gait_name, hz, walk, wait=1.0):
     return "@wait %g\ngait %s\n%s%s" % (wait, gait_name, rate, walk)
 
 
-def simulate(script, zero_error, seed, physics="mujoco"):
+def simulate(script, zero_error, seed, physics="mujoco", board=None):
     """One scripted run -> (Simulation, metrics), the firmware's prints dropped. With the twin,
     sim.tracked gets (t, twin joint angles, goal angles, feet touching) at every SYNC WRITE."""
     from tools.sim.runner import Simulation, parse_script
-    sim = Simulation(parse_script(script), physics=physics, zero_error=zero_error, seed=seed)
+    sim = Simulation(parse_script(script), physics=physics, zero_error=zero_error, seed=seed,
+                     board=board)
     sim.tracked = []
     sample = sim.on_sync
 
@@ -239,7 +240,8 @@ def tracking(sim, t0, t1):
 def run_extra(job):
     """Worker: (key, script, zero_error, seed, physics) -> (key, measurements + replies checked)."""
     key, script, zero_error, seed, physics = job
-    sim, m = simulate(script, zero_error, seed, physics)
+    board = FAST_BUS if key[0] == "gait" and key[1] in FAST_LABELS else None
+    sim, m = simulate(script, zero_error, seed, physics, board)
     out = measure(sim)
     t0, t1 = walk_window(sim)
     walk = [s for s in sim.samples if t0 <= s["t"] <= t1]
@@ -294,10 +296,17 @@ def probe_rates(rates=GAIT_RATES):
     return out
 
 
+# Runs on a board whose servos were set to 1 Mbps (board.SERVO_BAUD), where 100 Hz fits.
+FAST_BUS = {"SERVO_BAUD": 1000000}
+FAST_LABELS = ("dualpod_1mbps_100hz", "trot_1mbps_100hz")
+
+
 def gait_configs(rates):
-    """(label, gait, Hz) compared in issue 8: dualpod and trot at 25 Hz, trot at accepted rates."""
+    """(label, gait, Hz) compared in issue 8: dualpod and trot at 25 Hz, trot at accepted rates,
+    and both at 100 Hz with the servo bus at 1 Mbps."""
     return [("dualpod", "dualpod", 25), ("trot", "trot", 25)] + [
-        ("trot_%dhz" % hz, "trot", hz) for hz, reply in sorted(rates.items()) if reply.startswith("ok")]
+        ("trot_%dhz" % hz, "trot", hz) for hz, reply in sorted(rates.items()) if reply.startswith("ok")] + [
+        ("dualpod_1mbps_100hz", "dualpod", 100), ("trot_1mbps_100hz", "trot", 100)]
 
 
 def calib_jobs(seeds=CAL_SEEDS, waits=CAL_WAITS, physics="mujoco"):
@@ -449,6 +458,8 @@ def gaits_json(r, **kw):
         g = dict(gait_summary(r, label, **kw), gait=name, rate_hz=hz)
         if label == name:
             out[name] = g
+        elif label in FAST_LABELS:
+            out[name]["1mbps_%dhz" % hz] = g
         else:
             out["trot"]["rate_%d" % hz] = g
     out["trot"]["rates"] = {str(hz): reply for hz, reply in rates.items()}
@@ -468,7 +479,7 @@ def table_gaits(r, steps=GAIT_STEPS, speeds=GAIT_SPEEDS, waits=GAIT_WAITS):
     rows = []
     for label, name, hz in cfgs:
         x = g[label]
-        rows.append([name, hz] + ["%.3f @ %d" % (x["top_speed_by_step"][s]["mps"],
+        rows.append([label, hz] + ["%.3f @ %d" % (x["top_speed_by_step"][s]["mps"],
                                                  x["top_speed_by_step"][s]["at_cmps"]) for s in steps]
                     + [x["top_speed_mps"] / d["top_speed_mps"], plan_distance_cm(name, hz),
                        x["distance_10_cycles_cm"],
@@ -505,10 +516,9 @@ def table_gaits(r, steps=GAIT_STEPS, speeds=GAIT_SPEEDS, waits=GAIT_WAITS):
         "Targets: trot top speed >= 1.5x dualpod's: " + "; ".join(speed_ok) + ". Distance within "
         "5 % of 100 cm: " + "; ".join(dist_ok) + ". Trot foot slip <= half of dualpod's: "
         + "; ".join(slip_ok) + ".",
-        "Where the trot's distance goes: the firmware plans %.1f cm for its 10 cycles, but in the "
+        "Servo tracking at 25 Hz: the firmware plans %.1f cm for the trot's 10 cycles; in the "
         "twin its joints trail the goal sent the tick before by %.1f deg RMS (dualpod %.1f) and "
-        "%.2f feet touch the floor on average (dualpod %.2f; a trot means 2): the servos do not "
-        "keep up with its larger per-tick moves, the stroke shortens and the planted feet slide." % (
+        "%.2f feet touch the floor on average (dualpod %.2f; a trot means 2)." % (
             plan_distance_cm("trot"), g["trot"]["joint_lag_rms_deg"], d["joint_lag_rms_deg"],
             g["trot"]["feet_down_mean"], d["feet_down_mean"]),
         "Rates: " + "; ".join("`rate %d` -> \"%s\"" % kv for kv in sorted(rates.items())) + ". "
@@ -527,7 +537,7 @@ def table_gaits(r, steps=GAIT_STEPS, speeds=GAIT_SPEEDS, waits=GAIT_WAITS):
     if errs:
         notes.append("Firmware refusals or faults in these runs: " + "; ".join(errs))
     return ("Trot vs dualpod (issue 8)",
-            ["gait", "rate Hz"] + ["top m/s step %g @ cm/s" % s for s in steps]
+            ["configuration", "rate Hz"] + ["top m/s step %g @ cm/s" % s for s in steps]
             + ["top / dualpod", "10 cycles plan cm", "10 cycles cm", "err %", "heading deg", "heading |.|",
                "heading sd", "roll rms deg", "pitch rms deg", "foot slip m", "slip / dualpod",
                "slip per m", "joint lag deg", "feet down", "falls"], rows, notes)

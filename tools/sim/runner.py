@@ -69,8 +69,9 @@ class Simulation:
     """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo)."""
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
-                 tcp=None, video=False, flash_dir=None):
+                 tcp=None, video=False, flash_dir=None, board=None):
         self.actions = list(actions)
+        self.board_overrides = dict(board or {})  # board.py values changed for this run
         self.flash_dir = flash_dir  # the board's /flash (calib.json); None: a fresh empty one
         self.link = tcp          # a TcpLink: run in real time, bytes to and from its client
         self.video = video       # record frames of the twin (offscreen GL)
@@ -359,6 +360,10 @@ class Simulation:
             import board
             import ik
             from robot_config import RobotConfig
+            for name, value in self.board_overrides.items():
+                if not hasattr(board, name):
+                    raise ValueError("board.py has no %s" % name)
+                setattr(board, name, value)
             machine.reset_stub()
             self.machine, self.board = machine, board
             self.de_level = 0
@@ -562,6 +567,8 @@ def main(argv=None):
     ap.add_argument("--servo-zero-error", type=int, default=0, metavar="UNITS",
                     help="perturb each servo's true zero by up to +-UNITS (seeded)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--board-set", action="append", default=[], metavar="NAME=VALUE",
+                    help="change a board.py value for this run, e.g. SERVO_BAUD=1000000 TICK_HZ=100")
     ap.add_argument("--flash", metavar="DIR",
                     help="folder standing for the board's flash (calib.json); default: empty")
     ap.add_argument("--metrics", help="write the metrics JSON here")
@@ -595,8 +602,15 @@ def main(argv=None):
     if args.tcp is not None:
         link = TcpLink(args.tcp)
         print("listening on 127.0.0.1:%d (real time)" % link.port, flush=True)
+    board = {}
+    for item in args.board_set:
+        name, _, value = item.partition("=")
+        try:
+            board[name] = int(value)
+        except ValueError:
+            ap.error("--board-set takes NAME=INTEGER, got %r" % item)
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
-                     tcp=link, video=bool(args.video), flash_dir=args.flash)
+                     tcp=link, video=bool(args.video), flash_dir=args.flash, board=board)
     try:
         metrics = sim.run()
     finally:
