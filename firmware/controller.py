@@ -209,16 +209,14 @@ class Controller:
         m = self.motion
         self.motion = None
         self.continuous = False
+        self.mode = IDLE
         if m is self.gait:
             self.notify("walk done: %d cycles" % m.cycles_done)
-            self.mode = IDLE
             self._start_pending()
         elif m is self.step_home:
             self.pose_move.current = [0.0] * 6
-            self.mode = IDLE
             self.notify("stance reached")
         else:
-            self.mode = IDLE
             self.notify("pose reached")
 
     def notify(self, text):
@@ -236,7 +234,6 @@ class Controller:
             for i in range(0, len(data), FEED_SLICE):
                 self.reader.feed(data[i:i + FEED_SLICE], now_ms)
                 self._drain_events()
-        self._drain_events()
 
     def poll(self, now_ms):
         """Main-loop housekeeping: pending drive keys and the deadman."""

@@ -52,6 +52,11 @@ def pose_points(default_feet, pose):
     return out
 
 
+def _distance(p, q):
+    d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
+    return sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+
+
 def _lerp(a, b, f):
     return [a[k] + (b[k] - a[k]) * f for k in range(3)]
 
@@ -194,10 +199,7 @@ class PhaseGait:
         for leg in range(len(table_row)):
             move = table_row[leg]
             if move is not HOLD and move[1] == DOWN and not self.lifted[leg]:
-                p = self.points[move[0]][leg]
-                q = traj.pos[leg]
-                d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
-                d = sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+                d = _distance(self.points[move[0]][leg], traj.pos[leg])
                 stance_ticks = max(stance_ticks, ticks_for(d, self.speed, traj.period))
         for leg in range(len(table_row)):
             move = table_row[leg]
@@ -332,9 +334,7 @@ class PoseMove:
         if self.segment == 1:
             ticks = 0
             for leg in range(len(feet)):
-                q, p = traj.pos[leg], feet[leg]
-                d0, d1, d2 = p[0] - q[0], p[1] - q[1], p[2] - q[2]
-                ticks = max(ticks, ticks_for(sqrt(d0 * d0 + d1 * d1 + d2 * d2), self.speed, traj.period))
+                ticks = max(ticks, ticks_for(_distance(feet[leg], traj.pos[leg]), self.speed, traj.period))
             self.segment_ticks = ticks
         for leg in range(len(feet)):
             p = feet[leg]
@@ -379,7 +379,7 @@ class StepHome:
             moves.append(down)
         for leg in CRAWL_ORDER:
             h = home[leg]
-            if max(abs(pos[leg][k] - h[k]) for k in range(2)) > 1e-6 or abs(pos[leg][2] - h[2]) > 1e-6:
+            if max(abs(pos[leg][k] - h[k]) for k in range(3)) > 1e-6:
                 moves.append([(leg, pos[leg][0], pos[leg][1], ground_z[leg] + lift)])
                 moves.append([(leg, h[0], h[1], h[2] + lift)])
                 moves.append([(leg, h[0], h[1], h[2])])

@@ -92,8 +92,7 @@ class LegKinematics:
         g = _UNITS_PER_RAD * _FIX
         for i in range(_KNEE_STEPS + 2):
             c2 = self._near2 + span * i / _KNEE_STEPS
-            b = acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2)))
-            k = acos(clamp_unit((c2 - self._k_tibia) * self._inv_tibia_den))
+            b, k = self._inner_angles(c2)
             beta[i] = int(b * g + 0.5)
             knee[i] = int(k * g + 0.5)
         self._beta = beta
@@ -144,11 +143,17 @@ class LegKinematics:
         if code:
             return code
         h, v, c2 = self._horiz[leg], self._vert[leg], self._c2
+        beta, knee = self._inner_angles(c2)
         ang = self.ang
         ang[0] = h[5]
-        ang[1] = atan2(v[1], h[3]) + acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2)))
-        ang[2] = acos(clamp_unit((c2 - self._k_tibia) * self._inv_tibia_den))
+        ang[1] = atan2(v[1], h[3]) + beta
+        ang[2] = knee
         return OK
+
+    def _inner_angles(self, c2):
+        """(femur's angle above the hip-foot line, knee angle) for c^2 = |hip-foot|^2."""
+        return (acos(clamp_unit((c2 + self._k_femur) / sqrt(c2 * self._k_femur_den2))),
+                acos(clamp_unit((c2 - self._k_tibia) * self._inv_tibia_den)))
 
     def _knee_lookup(self, table, fi):
         i = fi >> 8

@@ -105,13 +105,3 @@ class RobotConfig:
         for key in new:
             setattr(self, key, new[key])
         return None
-
-    def apply_geometry(self, l1=None, l2=None, l3=None):
-        """Override link lengths (cm); returns None or an error string."""
-        vals = [self.l1 if l1 is None else l1, self.l2 if l2 is None else l2,
-                self.l3 if l3 is None else l3]
-        for v in vals:
-            if not (isinstance(v, (int, float)) and 0.5 <= v <= 30.0):
-                return "link lengths must be 0.5..30 cm"
-        self.l1, self.l2, self.l3 = float(vals[0]), float(vals[1]), float(vals[2])
-        return None

@@ -85,6 +85,7 @@ class Simulation:
         self.end_ms = None
         self.next_action_ms = 10000  # the script starts once the robot stands (or after 10 s)
         self.last_reply = None
+        self.status_asked = False  # the closing `status` was sent
         self.waiting_done = False
         self.timer_due = {}
         self.bt_out = bytearray()
@@ -228,7 +229,7 @@ class Simulation:
         if uart is None:
             return
         if not self.actions:
-            if not getattr(self, "status_asked", False):
+            if not self.status_asked:
                 self.status_asked = True
                 self.next_action_ms = now_ms + END_SETTLE_MS
                 self.actions.append(("send", b"status\r\n"))
