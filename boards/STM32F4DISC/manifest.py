@@ -1,9 +1,9 @@
 # Freezes the firmware into a custom MicroPython build for the STM32F4 Discovery (see README).
-# Relative paths are resolved from this file's folder. main.py stays on the flash filesystem.
+# MicroPython's manifest tool exec()s this file without __file__, in this folder as the working
+# directory: the paths below are relative to it. main.py stays on the flash filesystem.
 import os
 
 include("$(PORT_DIR)/boards/manifest.py")
 module("board.py")
-_FW = "../../firmware"
-freeze(_FW, tuple(sorted(f for f in os.listdir(os.path.join(os.path.dirname(__file__), _FW))
-                         if f.endswith(".py") and f != "main.py")))
+freeze("../../firmware", tuple(sorted(n for n in os.listdir("../../firmware")
+                                      if n.endswith(".py") and n != "main.py")))
