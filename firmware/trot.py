@@ -1,5 +1,5 @@
 """Trot gait: diagonal pairs on a phase clock, overlapping stances, shaped swings, ramped stops."""
-from math import cos, pi
+from math import cos, sin, pi
 from compat import const
 
 # Where a foot is headed: the same values as gait.HOME / FRONT / REAR (not imported, so
@@ -15,6 +15,13 @@ DUTY_MIN = 0.5
 DUTY_MAX = 0.75
 MIN_SWING_TICKS = const(4)  # fewer samples cannot shape a swing
 MIN_SWING_S = 0.1           # s: the servos cannot lift and set down a foot much faster
+# Swing shape for servos that trail their goals (the twin's femur and tibia by 20-30 ms, a
+# swing lasts 100-170 ms): the lift is sin(pi s), steepest at lift-off and touchdown, so the
+# foot clears the floor at once; it moves forward only after SWING_HOLD of the swing and is
+# over its landing point SWING_EARLY before touchdown, so a lagging foot lands where planned.
+# With the raised-cosine swing of before, 10 cycles covered 89 cm at 50 Hz and 73 at 100 Hz.
+SWING_HOLD = 0.27
+SWING_EARLY = 0.12
 
 
 class Trot:
@@ -34,7 +41,8 @@ class Trot:
     -2 a / stance per tick, so the planted feet move together. u is exact: an integer in
     units of 1 / (R stance), R = ramp ticks. A swing is planned at lift-off: it lands where
     the next stance is centred on the default point (or ends on it, when the ramp ends in
-    that stance), easing horizontally by (1 - cos pi s) / 2, lifted by lift (1 - cos 2 pi s) / 2.
+    that stance), easing horizontally by (1 - cos pi g) / 2 with g = s rescaled from
+    [SWING_HOLD, 1 - SWING_EARLY] to [0, 1], lifted by lift sin(pi s).
 
     Each tick the trot writes its feet straight into the trajectory as one-tick moves
     (target, left = 1: what set_target(..., ticks=1) does without its 7 floats per foot);
@@ -402,10 +410,13 @@ class Trot:
         # horizontal ease 0 -> 1 and lift 0 -> lift -> 0 at the end of each swing tick
         ease = []
         raw = []
+        span = 1 - SWING_HOLD - SWING_EARLY
         for s in range(n_sw):
             f = (s + 1) / n_sw
-            ease.append(0.5 - 0.5 * cos(pi * f))
-            raw.append(0.5 - 0.5 * cos(2 * pi * f))
+            g = (f - SWING_HOLD) / span
+            g = 0.0 if g < 0.0 else (1.0 if g > 1.0 else g)
+            ease.append(0.5 - 0.5 * cos(pi * g))
+            raw.append(sin(pi * f))
         ease[-1] = 1.0
         self._ease = ease
         peak = max(raw)  # < 1 when the swing has an odd tick count: scale to lift

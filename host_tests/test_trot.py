@@ -137,7 +137,7 @@ def _swings(hz, lift=LIFT):
 
 
 @pytest.mark.parametrize("hz", RATES)
-def test_swing_is_a_raised_cosine_with_peak_lift(hz):
+def test_swing_lift_is_a_sine_with_peak_lift(hz):
     cfg, g, swings = _swings(hz)
     ground = cfg.default_feet[0][2]
     n = g._n_sw
@@ -146,33 +146,39 @@ def test_swing_is_a_raised_cosine_with_peak_lift(hz):
         z = s[:, 2] - ground
         assert len(z) == n + 1 and z[0] == 0 and z[-1] == 0
         assert abs(z.max() - LIFT) < 1e-9  # peak = lift
-        raw = 0.5 - 0.5 * np.cos(2 * np.pi * np.arange(n + 1) / n)
+        raw = np.sin(np.pi * np.arange(n + 1) / n)
         assert np.allclose(z, LIFT * raw / raw.max(), atol=1e-9)
 
 
 @pytest.mark.parametrize("hz", [50, 100])
-def test_swing_vertical_velocity_has_no_steps(hz):
-    """Vertical velocity (per tick) changes by at most lift (1 - cos(2 pi / n)) / peak per tick
-    (n swing ticks, peak = the largest sampled (1 - cos) / 2, 1 for even n), from the ground
-    before lift-off to the ground after touchdown. A straight up-and-down lift of the same
-    height and time would jump by 4 lift / n at the top."""
+def test_swing_leaves_the_floor_at_once_and_has_no_jump_at_the_top(hz):
+    """The first swing tick rises the most (a lagging servo still clears the floor at once);
+    inside the swing the vertical velocity changes by at most lift (2 - 2 cos(pi / n)) / peak
+    per tick (n swing ticks). A straight up-and-down lift would jump by 4 lift / n at the top."""
     cfg, g, swings = _swings(hz)
     n = g._n_sw
-    peak = max(0.5 - 0.5 * math.cos(2 * math.pi * j / n) for j in range(n + 1))
-    bound = LIFT * (1 - math.cos(2 * math.pi / n)) / peak * (1 + 1e-9)
+    peak = max(math.sin(math.pi * j / n) for j in range(n + 1))
+    bound = LIFT * (2 - 2 * math.cos(math.pi / n)) / peak * (1 + 1e-9)
     assert bound < 0.7 * 4 * LIFT / n
     for s in swings:
-        z = np.concatenate([[s[0, 2]], s[:, 2], [s[-1, 2]]])  # stance before and after: v = 0
-        v = np.diff(z)
+        v = np.diff(s[:, 2])
+        assert v[0] == pytest.approx(np.max(v)) and v[-1] == pytest.approx(np.min(v))
         assert np.max(np.abs(np.diff(v))) <= bound
 
 
 @pytest.mark.parametrize("hz", RATES)
-def test_swing_eases_in_and_out_horizontally(hz):
+def test_swing_moves_forward_only_once_lifted_and_arrives_before_touchdown(hz):
     cfg, g, swings = _swings(hz)
+    n = g._n_sw
     for s in swings:
         dx = np.diff(s[:, 0])
-        assert np.all(dx > 0)  # forward, never back
+        assert np.all(dx >= 0)  # forward, never back
+        for j in range(n):  # still while the foot clears the floor, over the landing point early
+            f = (j + 1) / n
+            if f <= trot.SWING_HOLD:
+                assert dx[j] == 0
+            if j and j / n >= 1 - trot.SWING_EARLY:
+                assert dx[j] == 0
         assert dx[0] < 0.5 * dx.max() and dx[-1] < 0.5 * dx.max()
         assert abs((s[-1, 0] - s[0, 0]) - 5.0) < 1e-9  # rear point to front point
 
