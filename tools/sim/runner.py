@@ -69,9 +69,10 @@ class Simulation:
     """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo)."""
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
-                 tcp=None, video=False, flash_dir=None, board=None):
+                 tcp=None, video=False, flash_dir=None, board=None, servo_baud=None):
         self.actions = list(actions)
         self.board_overrides = dict(board or {})  # board.py values changed for this run
+        self.servo_baud = servo_baud  # bit rate the servos were set to (None: board.SERVO_BAUD)
         self.flash_dir = flash_dir  # the board's /flash (calib.json); None: a fresh empty one
         self.link = tcp          # a TcpLink: run in real time, bytes to and from its client
         self.video = video       # record frames of the twin (offscreen GL)
@@ -371,6 +372,7 @@ class Simulation:
             cfg = RobotConfig()
             self.bus = bus = __import__("tools.sim.servos", fromlist=["ServoBus"]).ServoBus(
                 cfg.servo_ids, cfg.centres, self.zero_error, self.seed)
+            bus.set_baud(self.servo_baud or board.SERVO_BAUD)
             true_cfg = RobotConfig()
             true_cfg.centres = bus.true_centres()
             true_cfg.limits_min = [0] * 12
@@ -391,7 +393,7 @@ class Simulation:
                 def __init__(s, id, *a, **kw):
                     orig_uart.__init__(s, id, *a, **kw)
                     if id == board.SERVO_UART:
-                        s.peer = bus.receive
+                        s.peer = lambda data: bus.receive(data, s.baudrate)
 
             machine.UART = WiredUART
             self.wall0 = wall0 = _time.perf_counter()
@@ -570,6 +572,8 @@ def main(argv=None):
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--board-set", action="append", default=[], metavar="NAME=VALUE",
                     help="change a board.py value for this run, e.g. SERVO_BAUD=1000000 TICK_HZ=100")
+    ap.add_argument("--servo-baud", type=int, metavar="BPS",
+                    help="bit rate the simulated servos are set to (default: board SERVO_BAUD)")
     ap.add_argument("--flash", metavar="DIR",
                     help="folder standing for the board's flash (calib.json); default: empty")
     ap.add_argument("--metrics", help="write the metrics JSON here")
@@ -611,7 +615,8 @@ def main(argv=None):
         except ValueError:
             ap.error("--board-set takes NAME=INTEGER, got %r" % item)
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
-                     tcp=link, video=bool(args.video), flash_dir=args.flash, board=board)
+                     tcp=link, video=bool(args.video), flash_dir=args.flash, board=board,
+                     servo_baud=args.servo_baud)
     try:
         metrics = sim.run()
     finally:

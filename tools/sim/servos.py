@@ -3,11 +3,28 @@ import random
 
 BROADCAST = 0xFE
 PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_WRITE = 1, 2, 3, 4, 5, 6, 0x83
-GOAL, SPEED, TORQUE_ENABLE, TORQUE_LIMIT = 30, 32, 24, 34
+BAUD, GOAL, SPEED, TORQUE_ENABLE, TORQUE_LIMIT = 4, 30, 32, 24, 34
 PRESENT_POSITION, PRESENT_SPEED, PRESENT_LOAD, VOLTAGE, TEMPERATURE, MOVING = 36, 38, 40, 42, 43, 46
 ERR_VOLTAGE, ERR_ANGLE, ERR_OVERHEAT, ERR_RANGE, ERR_CHECKSUM, ERR_OVERLOAD, ERR_INSTRUCTION = (
     1, 2, 4, 8, 16, 32, 64)
 READ_ONLY_FROM = 36  # present values and status: the servo owns them
+BAUD_TOLERANCE = 0.03  # a UART decodes bytes whose bit rate is within 3 % of its own
+
+
+def baud_bps(value):
+    """RX-28 baud register -> bit rate."""
+    return 2000000 / (value + 1)
+
+
+def baud_register(bps):
+    """The baud register value nearest to bps."""
+    return max(0, min(254, int(round(2000000 / bps - 1))))
+
+
+def hears(register, bps):
+    """True when a servo whose baud register is `register` decodes bytes sent at bps."""
+    own = baud_bps(register)
+    return abs(bps - own) <= BAUD_TOLERANCE * own
 
 
 def checksum(body):
@@ -36,6 +53,7 @@ class SimServo:
         self.sid = sid
         self.true_centre = true_centre
         self.forced_error = 0  # error bits a test or script imposes (e.g. overload)
+        self.keep_baud = False  # a test or script: this servo misses writes to its baud register
         self.goal = None  # last goal position received
         self.registered = None
 
@@ -66,6 +84,8 @@ class SimServo:
             if goal > 1023:
                 return ERR_RANGE
         for i, b in enumerate(data):
+            if addr + i == BAUD and self.keep_baud:
+                continue
             if addr + i < READ_ONLY_FROM or addr + i in (44, 47, 48, 49):
                 self.t[addr + i] = b
         if addr <= GOAL + 1 < addr + len(data):
@@ -88,6 +108,7 @@ class ServoBus:
             self.servos[sid] = SimServo(sid, c + err)
         self.ids = list(ids)
         self.buf = bytearray()
+        self._bps = None       # bit rate of the bytes being decoded (None: not modelled)
         self.frames_ok = 0
         self.frames_rejected = 0
         self.sync_writes = 0
@@ -119,9 +140,22 @@ class ServoBus:
             s.set_u16(GOAL, units)
             s.goal = units
 
-    def receive(self, data):
-        """UART peer: bytes the firmware wrote -> reply bytes (or b'')."""
+    def set_baud(self, bps):
+        """Every servo's baud register set for bps (as the Dynamixel Wizard would)."""
+        for s in self.servos.values():
+            s.t[BAUD] = baud_register(bps)
+
+    def bps(self, sid):
+        """The bit rate servo sid listens at (its baud register)."""
+        return baud_bps(self.servos[sid].t[BAUD])
+
+    def receive(self, data, bps=None):
+        """UART peer: bytes the firmware wrote at bps -> reply bytes (or b'').
+
+        Only servos whose baud register matches bps (within BAUD_TOLERANCE) decode the bytes;
+        to the others they are garbage. bps None: every servo hears them (no UART modelled)."""
         self.bytes_in += len(data)
+        self._bps = bps
         self.buf.extend(data)
         out = b""
         while True:
@@ -145,6 +179,10 @@ class ServoBus:
                 del self.buf[:2]
                 continue
             del self.buf[:length + 4]
+            if self._bps is not None and not any(hears(s.t[BAUD], self._bps)
+                                                 for s in self.servos.values()):
+                self.frames_rejected += 1  # at the wrong baud: garbage to every servo
+                continue
             reply = self._execute(pkt[2], pkt[4], pkt[5:-1])
             if reply is None:
                 self.frames_rejected += 1
@@ -163,7 +201,7 @@ class ServoBus:
                 return None
             for i in range(0, len(body), n + 1):
                 s = self.servos.get(body[i])
-                if s is not None:
+                if s is not None and self._hear(s):
                     s.write(addr, body[i + 1:i + 1 + n])
             self.sync_writes += 1
             if self.on_write:
@@ -173,6 +211,7 @@ class ServoBus:
             return b""
         targets = list(self.servos.values()) if sid == BROADCAST else (
             [self.servos[sid]] if sid in self.servos else [])
+        targets = [s for s in targets if self._hear(s)]
         reply = b""
         for s in targets:
             err = s.error_bits()
@@ -209,6 +248,9 @@ class ServoBus:
         if inst in (WRITE, ACTION) and targets and self.on_write:
             self.on_write()
         return reply
+
+    def _hear(self, s):
+        return self._bps is None or hears(s.t[BAUD], self._bps)
 
     def _refresh(self, s):
         if self.physics is not None and self.hold_pose is None:
