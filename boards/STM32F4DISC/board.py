@@ -1,4 +1,4 @@
-"""Pin map of the STM32F4 Discovery build: UARTs, MAX485 direction pin, LEDs, buzzer, button."""
+"""Pin map of the STM32F4 Discovery build: UARTs, MAX485 direction pin, IMU I2C, LEDs, buzzer, button."""
 NAME = "STM32F4DISC"
 
 SERVO_UART = 6          # USART6: TX PC6 -> MAX485 DI, RX PC7 <- MAX485 RO
@@ -15,6 +15,11 @@ LED_FAULT = "PD14"      # red: holding after a fault
 LED_LINK = "PD15"       # blue: a byte arrived from the phone in the last second
 BUZZER = "PE4"          # active buzzer, high = on (as in the thesis)
 BUTTON = "PA0"          # blue user button, high when pressed: stop; held at reset: safe mode
+
+IMU_I2C = 1             # I2C1: SCL PB6, SDA PB9 (shared with the CS43L22 audio DAC at 0x4A);
+                        # 2 = I2C2 on PB10/PB11; None: no IMU fitted
+IMU_ADDR = 0x68         # MPU-6050 with AD0 low (0x69 with AD0 high)
+IMU_FREQ = 400000
 
 TICK_HZ = 25
 MIN_VOLTAGE = 11.0      # V: below this the robot stops (3S LiPo; RX-28 runs on 12-18.5 V)

@@ -69,7 +69,8 @@ class Simulation:
     """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo)."""
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
-                 tcp=None, video=False, flash_dir=None, board=None, servo_baud=None):
+                 tcp=None, video=False, flash_dir=None, board=None, servo_baud=None,
+                 imu="mpu6050"):
         self.actions = list(actions)
         self.board_overrides = dict(board or {})  # board.py values changed for this run
         self.servo_baud = servo_baud  # bit rate the servos were set to (None: board.SERVO_BAUD)
@@ -98,6 +99,10 @@ class Simulation:
         self.bus_log = bytearray()
         self.status = {}
         self.stopped = False
+        # The twin carries an MPU-6050 on the board's I2C (errors drawn from the seed); the
+        # kinematic body has no IMU (the firmware runs open loop, as with --imu none).
+        self.imu = imu
+        self.imu_model = None
 
     # ---- the simulated clock, installed into `time` for the firmware's compat module ----
 
@@ -341,6 +346,9 @@ class Simulation:
 
     def twin_step(self, now_ms=None):
         self.twin.step(0.001)
+        if self.imu_model is not None:
+            gyro, accel = self.twin.imu()
+            self.imu_model.update(gyro, accel, 0.001)
         if self.recorder is not None and now_ms is not None and now_ms % VIDEO_FRAME_MS == 0:
             self.recorder.capture()
 
@@ -382,6 +390,10 @@ class Simulation:
             self.twin = None
             if self.physics == "mujoco":
                 self._setup_twin()
+                if self.imu != "none" and getattr(board, "IMU_I2C", None) is not None:
+                    from tools.sim.mpu6050 import MPU6050Model
+                    self.imu_model = MPU6050Model(self.seed)
+                    machine.I2C.attach(board.IMU_I2C, board.IMU_ADDR, self.imu_model)
             else:
                 from tools.sim.body import KinematicBody
                 self.body = KinematicBody(self.foot_points())
@@ -570,6 +582,9 @@ def main(argv=None):
     ap.add_argument("--servo-zero-error", type=int, default=0, metavar="UNITS",
                     help="perturb each servo's true zero by up to +-UNITS (seeded)")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--imu", choices=("mpu6050", "none"), default="mpu6050",
+                    help="the twin's MPU-6050 (errors drawn from --seed), or none; "
+                         "--physics none never has one")
     ap.add_argument("--board-set", action="append", default=[], metavar="NAME=VALUE",
                     help="change a board.py value for this run, e.g. SERVO_BAUD=1000000 TICK_HZ=100")
     ap.add_argument("--servo-baud", type=int, metavar="BPS",
@@ -616,7 +631,7 @@ def main(argv=None):
             ap.error("--board-set takes NAME=INTEGER, got %r" % item)
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
                      tcp=link, video=bool(args.video), flash_dir=args.flash, board=board,
-                     servo_baud=args.servo_baud)
+                     servo_baud=args.servo_baud, imu=args.imu)
     try:
         metrics = sim.run()
     finally:

@@ -106,12 +106,17 @@ def build_mjcf(geom, fixed_base=False):
     <body name="torso" pos="{base_pos}">
       {base}
       <geom name="body" type="box" size="{bx} {by} {bz}" mass="{g['body_mass_kg']}"
-            rgba="0.3 0.45 0.7 1"/>{"".join(legs)}
+            rgba="0.3 0.45 0.7 1"/>
+      <site name="imu" pos="0 0 0"/>{"".join(legs)}
     </body>
   </worldbody>
   <actuator>
 {acts}
   </actuator>
+  <sensor>
+    <gyro name="imu_gyro" site="imu"/>
+    <accelerometer name="imu_accel" site="imu"/>
+  </sensor>
 </mujoco>
 """
 
@@ -275,6 +280,11 @@ class Twin:
 
     def joint_angles(self):
         return [float(v) for v in self.data.qpos[self._qadr]]
+
+    def imu(self):
+        """(body-frame angular rate rad/s, specific force m/s^2) at the board's IMU site."""
+        s = self.data.sensordata
+        return s[0:3], s[3:6]
 
     def joint_velocities(self):
         return [float(v) for v in self.data.qvel[self._vadr]]

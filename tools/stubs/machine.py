@@ -1,7 +1,8 @@
 """Stand-in for MicroPython's `machine` module (host tests, simulator): logs pin and UART traffic."""
 
 # ("pin", id, value) for every write to an output pin (even one that keeps the level),
-# ("uart_write", id, bytes) for every UART write, ("machine_reset",) for reset().
+# ("uart_write", id, bytes) for every UART write, ("machine_reset",) for reset(),
+# ("i2c_write", id, addr, reg, bytes) and ("i2c_read", id, addr, reg, nbytes) for I2C transfers.
 EVENTS = []
 
 _PERIODIC = 1
@@ -16,6 +17,8 @@ def reset_stub():
     UART.instances.clear()
     Timer.instances.clear()
     WDT.instances.clear()
+    I2C.instances.clear()
+    I2C.devices.clear()
 
 
 class Pin:
@@ -196,6 +199,68 @@ class UART:
         out = bytes(self._tx)
         self._tx = bytearray()
         return out
+
+
+_ENODEV = 19  # MicroPython raises OSError(ENODEV) when no device acknowledges the address
+
+
+class I2C:
+    """I2C controller: memory reads/writes go to devices attached with I2C.attach (test hook);
+    a device has read(reg, n) -> bytes and write(reg, data), and may raise OSError itself."""
+    instances = {}
+    devices = {}  # bus id -> {7-bit address: device}; kept across I2C() constructions
+
+    def __init__(self, id=-1, scl=None, sda=None, freq=400000, timeout=50000, **kw):
+        self.id = id
+        self.freq = freq
+        self.timeout = timeout
+        I2C.instances[id] = self
+
+    @classmethod
+    def attach(cls, bus_id, addr, device):
+        """Test hook: put a device on bus `bus_id` at `addr` (None removes it)."""
+        bus = cls.devices.setdefault(bus_id, {})
+        if device is None:
+            bus.pop(addr, None)
+        else:
+            bus[addr] = device
+
+    def _device(self, addr):
+        dev = I2C.devices.get(self.id, {}).get(addr)
+        if dev is None:
+            raise OSError(_ENODEV)
+        return dev
+
+    def scan(self):
+        return sorted(I2C.devices.get(self.id, {}))
+
+    def writeto_mem(self, addr, memaddr, buf, addrsize=8):
+        data = bytes(buf)
+        EVENTS.append(("i2c_write", self.id, addr, memaddr, data))
+        self._device(addr).write(memaddr, data)
+
+    def readfrom_mem(self, addr, memaddr, nbytes, addrsize=8):
+        EVENTS.append(("i2c_read", self.id, addr, memaddr, nbytes))
+        data = bytes(self._device(addr).read(memaddr, nbytes))
+        if len(data) != nbytes:
+            raise OSError(_ENODEV)
+        return data
+
+    def readfrom_mem_into(self, addr, memaddr, buf, addrsize=8):
+        data = self.readfrom_mem(addr, memaddr, len(buf), addrsize)
+        for i in range(len(buf)):
+            buf[i] = data[i]
+
+    def writeto(self, addr, buf, stop=True):
+        data = bytes(buf)
+        if data:
+            self.writeto_mem(addr, data[0], data[1:])
+        else:
+            self._device(addr)
+        return 1
+
+    def deinit(self):
+        pass
 
 
 class Timer:
