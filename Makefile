@@ -3,7 +3,7 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY := .venv/bin/python
 STAMP := .venv/.setup-stamp
 
-.PHONY: setup test sim bench bench-tick clean
+.PHONY: setup test sim bench bench-tick bench-speed clean
 
 setup: $(STAMP) node_modules/.package-lock.json
 
@@ -26,6 +26,9 @@ bench: setup
 
 bench-tick: setup
 	$(PY) -m tools.bench_tick
+
+bench-speed: setup
+	$(PY) -m tools.bench_speed
 
 clean:
 	rm -rf .venv node_modules out
