@@ -1,64 +1,47 @@
-"""Calibration and servo-health commands from the phone (calib, jog, set, teach, capture, ...)."""
+"""Calibration and servo-health command handlers (calib, jog, set, teach, capture, ...) for the phone."""
 import bt_cmd
 import calib_store
 import health
-import ik
 import rx28
+from controller import POSE, TEACH, WALK
 from robot_config import N_SERVOS
 
-MANUAL = "manual"  # single servos moved by hand commands (set/jog); no IK
-TEACH = "teach"    # torque off: the user holds the legs in the calibration pose
 CAPTURE_TOLERANCE = 60  # units (~18 deg): a captured centre further off means a wrong pose
 
 
-class CalibrationCommands:
-    """Command handlers the controller looks up after its own; they edit ctl.cfg."""
+class Calibration:
+    """Handlers for the phone's command table; they edit ctl.cfg and tell the motion controller
+    through its public API (ctl.relax, move_servo, recalibrated raise controller.Refused)."""
 
     def __init__(self, ctl, store_path=calib_store.DEFAULT_PATH):
         self.ctl = ctl
+        self.cfg = ctl.cfg
+        self.bus = ctl.bus
         self.path = store_path
 
     def _still(self):
         """An err reply while the robot moves (calibration changes need it still), else None."""
-        if self.ctl.mode in ("walk", "pose"):
+        if self.ctl.mode in (WALK, POSE):
             return bt_cmd.err("busy: %s; send 'stop' first" % self.ctl.mode)
         return None
 
     def _need_bus(self):
-        return None if self.ctl.bus is not None else bt_cmd.err("no servo bus")
-
-    def _changed(self, before):
-        """Re-derive everything from the edited config; undo it if the stance is unreachable."""
-        ctl = self.ctl
-        ctl.kin.refresh()
-        for leg in range(4):
-            ctl.traj.place(leg, *ctl.home[leg])
-        ctl.pose_move.current = [0.0] * 6
-        bad = ctl._solve_all()
-        if bad:
-            ctl.cfg.apply_calibration(before)
-            ctl.kin.refresh()
-            ctl._solve_all()
-            return bt_cmd.err("refused: the default stance would be unreachable for leg %d (%s)" % (
-                bad[0], ik.REASONS[bad[1]]))
-        if ctl.torque and ctl.mode != MANUAL:
-            ctl.begin_standup()
-        return None
+        return None if self.bus is not None else bt_cmd.err("no servo bus")
 
     def _servo(self, sid):
-        n = self.ctl.cfg.servo_index(sid)
+        n = self.cfg.servo_index(sid)
         return n if n >= 0 else None
 
-    def cmd_calib(self, a):
-        cfg = self.ctl.cfg
+    def calib(self, a):
+        cfg = self.cfg
         parts = ["%d:%d%s[%d-%d]" % (cfg.servo_ids[n], cfg.centres[n], "+" if cfg.directions[n] > 0 else "-",
                                      cfg.limits_min[n], cfg.limits_max[n]) for n in range(N_SERVOS)]
         return bt_cmd.ok("id:centre dir [min-max] " + " ".join(parts))
 
-    def cmd_set(self, a):
+    def set(self, a):
         return self._move(a[0], None, a[1])
 
-    def cmd_jog(self, a):
+    def jog(self, a):
         return self._move(a[0], a[1], None)
 
     def _move(self, sid, delta, value):
@@ -70,35 +53,27 @@ class CalibrationCommands:
             return bt_cmd.err("torque is off: send 'torque on' first")
         n = self._servo(sid)
         target = ctl.units[n] + delta if value is None else value
-        lo, hi = ctl.cfg.limits_min[n], ctl.cfg.limits_max[n]
-        if not lo <= target <= hi:
-            return bt_cmd.err("servo %d: %d is outside its limits %d..%d" % (sid, target, lo, hi))
-        ctl.motion = None
-        ctl.mode = MANUAL
-        ctl.units[n] = target
+        ctl.move_servo(n, target)
         return bt_cmd.ok("servo %d at %d (centre %d); 'capture' takes the pose, 'stand' leaves" % (
-            sid, target, ctl.cfg.centres[n]))
+            sid, target, self.cfg.centres[n]))
 
-    def cmd_teach(self, a):
-        ctl = self.ctl
+    def teach(self, a):
         bad = self._still() or self._need_bus()
         if bad:
             return bad
-        ctl.cmd_relax(a)
-        ctl.mode = TEACH
+        self.ctl.relax(TEACH)
         return bt_cmd.ok("torque off: hold every leg in the calibration pose, then send capture")
 
-    def cmd_capture(self, a):
+    def capture(self, a):
         """Present positions of all 12 servos become their centres (the calibration pose)."""
-        ctl = self.ctl
-        cfg = ctl.cfg
+        cfg = self.cfg
         bad = self._still() or self._need_bus()
         if bad:
             return bad
         read = []
         for n in range(N_SERVOS):
             sid = cfg.servo_ids[n]
-            code, value = ctl.bus.read_position(sid)
+            code, value = self.bus.read_position(sid)
             if code != rx28.OK:
                 return bt_cmd.err("capture: servo %d did not answer (%s); nothing changed" % (
                     sid, rx28.RESULT_NAMES[code]))
@@ -117,76 +92,72 @@ class CalibrationCommands:
         problem = cfg.apply_calibration(new)
         if problem:
             return bt_cmd.err("capture: " + problem + "; nothing changed")
-        ctl.bus.torque_all(True)
-        ctl.torque = True
-        ctl.mode = "idle"
-        bad = self._changed(before)
-        if bad:
-            return bad
+        self.ctl.recalibrated(before, torque_on=True)
         return bt_cmd.ok("captured " + " ".join("%d:%d" % (cfg.servo_ids[n], read[n]) for n in range(N_SERVOS))
                          + " (send save to keep)")
 
-    def cmd_dir(self, a):
+    def dir(self, a):
         return self._edit(a[0], "directions", a[1], None)
 
-    def cmd_limit(self, a):
+    def limit(self, a):
         if a[1] >= a[2]:
             return bt_cmd.err("limit: min must be below max")
         return self._edit(a[0], "limits_min", a[1], ("limits_max", a[2]))
 
     def _edit(self, sid, key, value, also):
-        ctl = self.ctl
         bad = self._still()
         if bad:
             return bad
         n = self._servo(sid)
-        before = ctl.cfg.calibration()
-        new = ctl.cfg.calibration()
+        before = self.cfg.calibration()
+        new = self.cfg.calibration()
         new[key][n] = value
         if also:
             new[also[0]][n] = also[1]
-        problem = ctl.cfg.apply_calibration(new)
+        problem = self.cfg.apply_calibration(new)
         if problem:
             return bt_cmd.err(problem)
-        bad = self._changed(before)
-        return bad or bt_cmd.ok("servo %d %s %s (send save to keep)" % (
+        self.ctl.recalibrated(before)
+        return bt_cmd.ok("servo %d %s %s (send save to keep)" % (
             sid, key.replace("_", " "), value if not also else "%d..%d" % (value, also[1])))
 
-    def cmd_save(self, a):
-        problem = calib_store.save(self.ctl.cfg, self.path)
+    def save(self, a):
+        problem = calib_store.save(self.cfg, self.path)
         return bt_cmd.err("save failed: " + problem) if problem else bt_cmd.ok("saved to " + self.path)
 
-    def cmd_revert(self, a):
+    def revert(self, a):
         bad = self._still()
         if bad:
             return bad
-        before = self.ctl.cfg.calibration()
-        status, message = calib_store.load(self.ctl.cfg, self.path)
+        before = self.cfg.calibration()
+        status, message = calib_store.load(self.cfg, self.path)
         if status != "saved":
             return bt_cmd.err("revert: %s (nothing changed)" % message)
-        return self._changed(before) or bt_cmd.ok("reloaded the saved calibration")
+        self.ctl.recalibrated(before)
+        return bt_cmd.ok("reloaded the saved calibration")
 
-    def cmd_factory(self, a):
+    def factory(self, a):
         bad = self._still()
         if bad:
             return bad
-        before = self.ctl.cfg.calibration()
-        problem = calib_store.factory(self.ctl.cfg)
+        before = self.cfg.calibration()
+        problem = calib_store.factory(self.cfg)
         if problem:
             return bt_cmd.err(problem)
-        return self._changed(before) or bt_cmd.ok("built-in calibration (send save to keep it)")
+        self.ctl.recalibrated(before)
+        return bt_cmd.ok("built-in calibration (send save to keep it)")
 
-    def cmd_scan(self, a):
+    def scan(self, a):
         bad = self._still() or self._need_bus()
         if bad:
             return bad
-        found, missing = health.scan(self.ctl.bus.ping)
+        found, missing = health.scan(self.bus.ping)
         text = "found " + (" ".join("%d" % sid for sid, _ in found) or "none")
         if missing:
             text += "; missing " + " ".join("%d" % sid for sid in missing)
         return bt_cmd.ok(text)
 
-    def cmd_health(self, a):
+    def health(self, a):
         mon = self.ctl.health
         if mon is None:
             return bt_cmd.err("health monitoring is off (no servo bus)")

@@ -1,50 +1,49 @@
-"""Robot controller: modes, safety and the control tick (trajectory -> IK -> one SYNC WRITE)."""
+"""Motion controller: modes, safety and the control tick (gait -> trajectory -> IK -> one SYNC WRITE)."""
 import gait
 import ik
-import rx28
-import bt_cmd
-from calibration import CalibrationCommands, MANUAL
 from robot_config import LEG_NAMES
+from servo_out import ServoOut
 from trajectory import FootTrajectories
-from compat import ticks_us, ticks_diff
+from compat import ticks_us
+from tick import Ticker
 
-# Modes, as reported by `status`.
+# Modes, as `status` reports them; only this module changes the mode.
 RELAXED = "relaxed"    # torque off, no frames sent
+TEACH = "teach"        # torque off: the user holds the legs in the calibration pose
 STANDUP = "standup"    # torque on, servos slewing slowly to the default stance
 IDLE = "idle"          # standing (default stance or a held pose)
 WALK = "walk"
 POSE = "pose"
 HOLD = "hold"          # frozen where it stood: estop, a tick fault or an unreachable target
+MANUAL = "manual"      # single servos moved by hand commands (set/jog); no IK
+MOVING = (WALK, POSE, STANDUP)
 
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
 STANDUP_SECONDS = 2.5     # a limp femur folds ~1.7 rad from the stance: 1.5 s at that speed
-KEY_STEP = 2.5             # cm per drive key step
-KEY_TURN = 8.0             # deg per drive key step
-KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
-KEY_MAX_SPEED = 60.0       # cm/s at key speed q
 COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
-HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us)
 RATES = (25, 50, 100)
-FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 16)
+_ZERO_POSE = (0.0,) * 6
 
 
-def _fmt(v):
-    """Short number for replies: 2.5, -3, 0.125."""
-    if v == int(v):
-        return str(int(v))
-    return ("%.3f" % v).rstrip("0")
+class Refused(Exception):
+    """A request the robot cannot take now; str() is the reason (nothing was changed)."""
 
 
-class Controller:
-    """Everything the robot does, free of hardware: the board, the tests and the simulator
-    drive it through tick(), feed() and poll(). Replies go out through send_line(str)."""
+def _unreachable(bad):
+    return Refused("unreachable: leg %d (%s) %s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]]))
 
-    def __init__(self, cfg, bus, send_line, clock_ms, clock_us=ticks_us):
+
+class Controller(Ticker):
+    """The robot's motion, free of hardware and of the phone: main.py's timer calls tick();
+    commands come through the public methods below, which raise Refused or return a short
+    description of what they did. Notices ("! ...") go out through send_line(str)."""
+
+    def __init__(self, cfg, bus, send_line, clock_ms, clock_us=ticks_us, health=None):
         self.cfg = cfg
         self.bus = bus
         self.send_line = send_line
-        self.clock_ms = clock_ms
-        self.clock_us = clock_us  # only times the tick (worst_tick_us)
+        Ticker.__init__(self, clock_ms, clock_us)
+        self.health = health      # a health.HealthMonitor, read one servo per tick, or None
         self.kin = ik.LegKinematics(cfg)
         self.home = cfg.default_feet
         self.traj = FootTrajectories(4, cfg.period)
@@ -60,63 +59,21 @@ class Controller:
         self.pending_walk = None  # walk queued behind a stop in progress
         self._walk_key = None     # the last validated walk and its foot points
         self._walk_points = None
-        self.frame = rx28.SyncPositionFrame(cfg.servo_ids)
-        self.units = [0] * 12
-        self._sent = [0] * 12  # servo values of the last frame
-        self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 1)
+        self.out = ServoOut(cfg, bus)
+        self.units = self.out.units  # servo values, written by the IK (and by move_servo)
         self.speed = cfg.walk_speed
-        self.key_speed = 30.0
-        self.timeout_ms = 1000
-        self.continuous = False
-        self.last_rx_ms = clock_ms()
+        self.continuous = False  # the walk runs until stopped (the phone's deadman covers it)
         self.mode = RELAXED
         self.torque = False
         self.standup_ticks = 0
         self.slow = False  # servo moving speed limited (stand-up)
         self.fault = None  # latched reason of the last fault, cleared by stand
         self.on_rate = None  # main.py re-arms the timer through this
-        # counters
-        self.ticks = 0
-        self.overruns = 0
-        self.errors = 0
         self.faults_reported = 0
-        self.worst_tick_us = 0
-        self.frames = 0
-        self._in_tick = False
-        self._last_tick_ms = None
-        self.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), cfg.servo_baud)
-        self._set_ff_gain()
-        self.health = None        # a health.HealthMonitor, read one servo per tick
         self.health_fault = None  # latched (servo id, reason) until the cause is gone
-        self.extensions = [CalibrationCommands(self)]
-        self._solve_all()
+        self.solve_all()
 
     # ---- the control tick -------------------------------------------------------------
-
-    def tick(self):
-        """Timer callback body. Never raises, never re-enters."""
-        if self._in_tick:
-            self.overruns += 1
-            return
-        self._in_tick = True
-        t0 = self.clock_us()
-        now = self.clock_ms()
-        if self._last_tick_ms is not None:
-            # A soft timer drops ticks silently when the schedule queue is full.
-            gap = ticks_diff(now, self._last_tick_ms) * self.cfg.tick_hz // 1000
-            if gap > 1:
-                self.overruns += gap - 1
-        self._last_tick_ms = now
-        try:
-            self._step()
-        except Exception as e:  # noqa: BLE001 - the tick must survive anything
-            self.errors += 1
-            self._freeze("tick failed: %s" % type(e).__name__)
-        self.ticks += 1
-        dt = ticks_diff(self.clock_us(), t0)
-        if dt > self.worst_tick_us:
-            self.worst_tick_us = dt
-        self._in_tick = False
 
     def _step(self):
         if not self.torque:
@@ -142,22 +99,8 @@ class Controller:
                 self.slow = False
                 self.notify("standing")
                 self._start_pending()
-        frame, units, prev = self.frame, self.units, self._sent
-        # Feed-forward (per gait): a moving speed that makes each servo arrive at its goal
-        # just as the next tick starts, instead of 0 = as fast as it can.
-        ff = self.mode == WALK and self.gait.feed_forward
-        for n in range(12):
-            u = units[n]
-            if ff:
-                d = u - prev[n] if u > prev[n] else prev[n] - u
-                speed = (d * self._ff_gain) >> 8
-                speed = 1 if speed < 1 else (rx28.SPEED_MAX if speed > rx28.SPEED_MAX else speed)
-            frame.set(n, u, speed)
-            prev[n] = u
-        buf = frame.seal()  # None only if a servo value was refused (never set)
-        if buf is not None and self.bus is not None:
-            self.bus.send(buf, len(buf))
-            self.frames += 1
+        # Feed-forward is per gait: a moving speed from the motion instead of full speed.
+        self.out.send(speed, self.mode == WALK and self.gait.feed_forward)
         if self.health is not None:
             self._check_health()
 
@@ -169,19 +112,15 @@ class Controller:
             f = mon.fault()
             if f is not None:
                 self.health_fault = f
-                self.stop_motion()
+                self.stop()
                 self.notify("fault: servo %d %s; stopping, motion refused until it clears" % f)
         elif mon.cleared() and not mon.restore_torque(self.bus.write_u16):
             self.notify("servo %d fault cleared" % self.health_fault[0])
             self.health_fault = None
 
-    def _set_ff_gain(self):
-        """Moving speed per servo unit moved in one tick, x 256: 0.2933 deg per unit, 0.666 deg/s
-        per moving-speed unit (0.111 rpm)."""
-        self._ff_gain = int(256 * 0.2933 / (0.666 * self.cfg.period) + 0.5)
-
-    def _solve_all(self):
-        """Servo values for the current foot points (boot, after calibration changes)."""
+    def solve_all(self):
+        """Servo values for the current foot points (boot, after calibration changes)
+        -> None, or (leg, reason code) of the first unreachable foot."""
         for leg in range(4):
             p = self.traj.pos[leg]
             code = self.kin.solve(leg, p[0], p[1], p[2], self.units)
@@ -223,79 +162,24 @@ class Controller:
         """An unsolicited line: starts with '!' so it is never taken for a reply."""
         self.send_line("! " + text)
 
-    # ---- Bluetooth input --------------------------------------------------------------
-
-    def feed(self, data, now_ms):
-        """Bytes from the Bluetooth UART."""
-        if data:
-            self.last_rx_ms = now_ms
-            # A byte makes at most one event: slices shorter than the reader's event queue
-            # never overflow it, so a burst of short lines still gets one reply per line.
-            for i in range(0, len(data), FEED_SLICE):
-                self.reader.feed(data[i:i + FEED_SLICE], now_ms)
-                self._drain_events()
-
-    def poll(self, now_ms):
-        """Main-loop housekeeping: pending drive keys and the deadman."""
-        self.reader.poll(now_ms)
-        self._drain_events()
-        if (self.continuous and self.timeout_ms and self.motion is self.gait
-                and not self.gait.stopping
-                and ticks_diff(now_ms, self.last_rx_ms) > self.timeout_ms):
-            self.gait.request_stop()
-            self.continuous = False
-            self.notify("deadman: nothing received for %s s, stopping" % _fmt(self.timeout_ms / 1000))
-
-    def _drain_events(self):
-        while True:
-            ev = self.reader.next_event()
-            if ev is None:
-                return
-            try:
-                if ev[0] == "cmd":
-                    self.send_line(self.command(ev[1], ev[2]))
-                elif ev[0] == "key":
-                    self.key(ev[1])
-                else:
-                    self.send_line(bt_cmd.err(ev[1]))
-            except Exception as e:  # noqa: BLE001 - a command must never kill the firmware
-                self.errors += 1
-                self.send_line(bt_cmd.err("internal error: %s" % type(e).__name__))
-
-    # ---- commands ---------------------------------------------------------------------
-
-    def command(self, name, args):
-        """Run one parsed command; returns its single reply line."""
-        handler = getattr(self, "cmd_" + name, None)
-        for ext in self.extensions:
-            if handler is None:
-                handler = getattr(ext, "cmd_" + name, None)
-        if handler is None:
-            return bt_cmd.err("'%s' is not available in this firmware" % name)
-        return handler(args)
-
-    def _moving(self):
-        return self.mode in (WALK, POSE, STANDUP)
+    # ---- motion requests --------------------------------------------------------------
 
     def _needs_stance(self):
-        """An error reply when the robot cannot take a motion command now, else None."""
+        """Refuse a motion request the robot cannot take now."""
         if not self.torque:
-            return bt_cmd.err("torque is off: send 'torque on' first")
+            raise Refused("torque is off: send 'torque on' first")
         if self.mode == HOLD:
-            return bt_cmd.err("holding after a stop or fault: send 'stand' first")
+            raise Refused("holding after a stop or fault: send 'stand' first")
         if self.mode == MANUAL:
-            return bt_cmd.err("servos moved by hand: send 'stand' first")
+            raise Refused("servos moved by hand: send 'stand' first")
         if self.health_fault is not None:
-            return bt_cmd.err("servo %d %s: motion refused until it clears" % self.health_fault)
-        return None
+            raise Refused("servo %d %s: motion refused until it clears" % self.health_fault)
 
-    def start_walk(self, x, y, w, z, speed, cycles, continuous):
-        """Validate and start (or re-aim) a walk. Returns an error reply or None."""
-        bad = self._needs_stance()
-        if bad:
-            return bad
+    def walk(self, x, y, w, z, speed, cycles):
+        """Validate and start (or re-aim) a walk; cycles 0 walks until stopped."""
+        self._needs_stance()
         if self.mode == POSE or (self.mode == IDLE and self.pose_move.current != [0.0] * 6):
-            return bt_cmd.err("busy: the body is posed; send 'stand' first")
+            raise Refused("busy: the body is posed; send 'stand' first")
         # A drive key repeats every 50 ms: the same walk is validated once, not 300 IK solves
         # per key (the key includes the kinematics' version, which calibration changes).
         key = (x, y, w, z, self.kin.version)
@@ -306,8 +190,9 @@ class Controller:
             front, rear = gait.walk_points(self.home, x, y, w)
             bad = gait.check_walk(self.kin, self.home, front, rear, z)
             if bad:
-                return bt_cmd.err("unreachable: leg %d (%s) %s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]]))
+                raise _unreachable(bad)
             self._walk_key, self._walk_points = key, (front, rear)
+        continuous = cycles == 0
         if self.mode == WALK and not self.gait.stopping:
             if not (same and speed == self.gait.speed):
                 self.gait.set_maneuver(front, rear, z, speed)
@@ -319,7 +204,6 @@ class Controller:
             self.motion = self.gait
             self.mode = WALK
         self.continuous = continuous
-        return None
 
     def _start_pending(self):
         if self.pending_walk is not None:
@@ -330,18 +214,12 @@ class Controller:
             self.motion = self.gait
             self.mode = WALK
 
-    def cmd_walk(self, a):
-        x, y, w = a[0], a[1], a[2]
-        z = a[3] if len(a) > 3 else self.cfg.step_lift
-        speed = a[4] if len(a) > 4 else self.speed
-        cycles = int(a[5]) if len(a) > 5 else 0
-        bad = self.start_walk(x, y, w, z, speed, cycles, cycles == 0)
-        if bad:
-            return bad
-        return bt_cmd.ok("walk x=%s y=%s w=%s z=%s speed=%s cycles=%s" % (
-            _fmt(x), _fmt(y), _fmt(w), _fmt(z), _fmt(speed), cycles if cycles else "continuous"))
+    def walking_on(self):
+        """True while a walk without a cycle count runs and is not stopping (deadman territory)."""
+        return self.continuous and self.motion is self.gait and not self.gait.stopping
 
-    def stop_motion(self):
+    def stop(self):
+        """Finish the step and set the feet down, or hold a pose where it is -> what it does."""
         self.pending_walk = None
         self.continuous = False
         if self.mode == WALK:
@@ -354,160 +232,148 @@ class Controller:
             return "stopping the pose where it is"
         return "already stopped"
 
-    def cmd_stop(self, a):
-        return bt_cmd.ok(self.stop_motion())
-
-    def cmd_stand(self, a):
+    def stand(self):
+        """Back to the default stance from wherever the robot is -> what it does."""
         if not self.torque:
-            return self.cmd_torque(("on",))
+            return self.torque_on()
         if self.mode == WALK:
-            return bt_cmd.ok(self.stop_motion())
+            return self.stop()
         if self.mode == HOLD:
             self.fault = None
             ground = [h[2] for h in self.home]
             self.step_home.start(self.cfg.step_lift, self.speed, ground)
             self.motion = self.step_home
             self.mode = POSE
-            return bt_cmd.ok("stepping back to the default stance")
+            return "stepping back to the default stance"
         if self.mode == STANDUP:
-            return bt_cmd.ok("standing up")
+            return "standing up"
         if self.mode == MANUAL:
-            self._solve_all()
-            self.begin_standup()
-            return bt_cmd.ok("back to the default stance")
-        return self._pose((0.0,) * 6, self.speed, "default stance")
+            self.solve_all()
+            self._begin_standup()
+            return "back to the default stance"
+        self._pose(_ZERO_POSE, self.speed)
+        return "default stance 0 0 0 0 0 0"
 
-    def cmd_pose(self, a):
-        bad = self._needs_stance()
-        if bad:
-            return bad
+    def pose(self, goal, speed):
+        """Move the body to goal = (x, y, z, yaw, pitch, roll) with the feet planted."""
+        self._needs_stance()
         if self.mode in (WALK, STANDUP):
-            return bt_cmd.err("busy: %s; send 'stop' first" % self.mode)
-        speed = a[6] if len(a) > 6 else self.speed
-        return self._pose(a[:6], speed, "pose")
+            raise Refused("busy: %s; send 'stop' first" % self.mode)
+        self._pose(goal, speed)
 
-    def _pose(self, goal, speed, what):
+    def _pose(self, goal, speed):
         move = self.pose_move
         start = move.current
         n = move.waypoints(start, goal)
         bad = gait.check_pose(self.kin, self.home, start, goal, n)
         if bad:
-            return bt_cmd.err("unreachable: leg %d (%s) %s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]]))
+            raise _unreachable(bad)
         move.start(goal, speed)
         self.motion = move
         self.mode = POSE
-        return bt_cmd.ok("%s %s" % (what, " ".join(_fmt(v) for v in goal)))
 
-    def cmd_speed(self, a):
-        self.speed = a[0]
+    def set_speed(self, v):
+        """Default foot speed for the next walks and poses, and for the walk under way."""
+        self.speed = v
         if self.mode == WALK:
-            self.gait.set_speed(a[0])
-        return bt_cmd.ok("speed %s cm/s" % _fmt(a[0]))
+            self.gait.set_speed(v)
 
-    def cmd_gait(self, a):
-        name = a[0]
+    def retime(self, v):
+        """New foot speed for a walk without a cycle count under way (drive keys)."""
+        if self.mode == WALK and self.continuous:
+            self.gait.set_speed(v)
+
+    def set_gait(self, name):
         if name not in self.gaits:
-            return bt_cmd.err("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(self.gaits))))
+            raise Refused("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(self.gaits))))
         if self.mode == WALK:
-            return bt_cmd.err("busy: walking; send 'stop' first")
+            raise Refused("busy: walking; send 'stop' first")
         self.gait = self.gaits[name]
-        return bt_cmd.ok("gait " + name)
 
-    def cmd_timeout(self, a):
-        self.timeout_ms = int(a[0] * 1000)
-        return bt_cmd.ok("timeout %s s%s" % (_fmt(a[0]), " (deadman off)" if not self.timeout_ms else ""))
-
-    def cmd_rate(self, a):
-        hz = int(a[0])
-        if hz not in RATES or hz != a[0]:
-            return bt_cmd.err("rate must be 25, 50 or 100 Hz")
-        bus = self.bus_us + (self.health_us() if self.health is not None else 0)
+    def set_rate(self, hz):
+        """Control rate 25, 50 or 100 Hz, when the servo bus can carry it."""
+        if hz not in RATES:
+            raise Refused("rate must be 25, 50 or 100 Hz")
+        bus = self.out.tick_bus_us(self.health is not None)
         need = bus + COMPUTE_BUDGET_US
         period = 1000000 // hz
         if need > period:
-            return bt_cmd.err("rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
+            raise Refused("rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
                 hz, need, bus, COMPUTE_BUDGET_US, period))
-        if self._moving():
-            return bt_cmd.err("busy: %s; send 'stop' first" % self.mode)
+        if self.mode in MOVING:
+            raise Refused("busy: %s; send 'stop' first" % self.mode)
         self.cfg.tick_hz = hz
         self.traj.period = self.cfg.period
-        self._set_ff_gain()
+        self.out.retime()
         if self.on_rate is not None:
             self.on_rate(hz)
-        return bt_cmd.ok("rate %d Hz" % hz)
 
-    def health_us(self):
-        """Bus time of the per-tick health READ: request, the servo's return delay, reply."""
-        baud = self.cfg.servo_baud
-        return rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
-
-    def cmd_status(self, a):
-        return bt_cmd.ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
-            self.mode, self.gait.name, self.ticks, self.overruns, self.worst_tick_us, self.bus_us,
-            self.errors, self.faults_reported, self.frames, self.gait.cycles_done,
-            _fmt(self.speed), _fmt(self.timeout_ms / 1000), self.cfg.tick_hz))
-
-    def cmd_estop(self, a):
+    def estop(self):
+        """Freeze where it stands (torque stays on)."""
         self._halt()
         if self.torque:
             self.mode = HOLD
-        return bt_cmd.ok("frozen; send 'stand' to step back home or 'relax'")
 
-    def cmd_relax(self, a):
+    def relax(self, mode=RELAXED):
+        """Torque off: the robot goes limp (mode TEACH while calibration holds the legs)."""
         self._halt()
         self.torque = False
-        self.mode = RELAXED
+        self.mode = mode
         if self.bus is not None:
             self.bus.torque_all(False)
-        return bt_cmd.ok("torque off")
 
-    def cmd_torque(self, a):
-        if a[0] == "off":
-            return self.cmd_relax(a)
+    def torque_on(self):
+        """Torque on, stand up slowly into the default stance -> what it does."""
         if self.torque:
-            return bt_cmd.ok("torque already on")
+            return "torque already on"
         # RX-28s take a goal position as "torque on": stand up slowly into the default stance.
         for leg in range(4):
             self.traj.place(leg, *self.home[leg])
         self.pose_move.current = [0.0] * 6
-        bad = self._solve_all()
+        bad = self.solve_all()
         if bad:
-            return bt_cmd.err("default stance unreachable: leg %d %s (check the calibration)" % (bad[0], ik.REASONS[bad[1]]))
+            raise Refused("default stance unreachable: leg %d %s (check the calibration)" % (bad[0], ik.REASONS[bad[1]]))
         if self.bus is not None:
             self.bus.torque_all(True)
         self.torque = True
-        self.begin_standup()
-        return bt_cmd.ok("torque on, standing up")
+        self._begin_standup()
+        return "torque on, standing up"
 
-    def begin_standup(self):
+    def _begin_standup(self):
         """Slew every servo slowly to the current servo values (the default stance)."""
         self.motion = None
         self.mode = STANDUP
         self.slow = True
         self.standup_ticks = int(STANDUP_SECONDS * self.cfg.tick_hz)
 
-    def cmd_help(self, a):
-        if a:
-            return bt_cmd.ok(" | ".join(bt_cmd.help_text(a[0])))
-        return bt_cmd.ok("commands: " + " ".join(c[0] for c in bt_cmd.TABLE) + " (help NAME for details)")
+    # ---- calibration ------------------------------------------------------------------
 
-    # ---- drive keys -------------------------------------------------------------------
+    def move_servo(self, n, value):
+        """Manual mode: servo index n goes to value (within its limits); no IK until stand."""
+        lo, hi = self.cfg.limits_min[n], self.cfg.limits_max[n]
+        if not lo <= value <= hi:
+            raise Refused("servo %d: %d is outside its limits %d..%d" % (self.cfg.servo_ids[n], value, lo, hi))
+        self.motion = None
+        self.mode = MANUAL
+        self.units[n] = value
 
-    def key(self, ch):
-        frac = bt_cmd.key_speed_fraction(ch)
-        if frac is not None:
-            self.key_speed = KEY_MIN_SPEED + frac * (KEY_MAX_SPEED - KEY_MIN_SPEED)
-            if self.mode == WALK and self.continuous:
-                self.gait.set_speed(self.key_speed)
-            return
-        if ch == "S":
-            self.stop_motion()
-            return
-        act = bt_cmd.KEY_ACTIONS.get(ch)
-        if act is None:
-            return
-        sx, sy, sw = act
-        # Diagonal keys keep the step length: each component is step / sqrt(2).
-        k = 0.7071 if sx and sy else 1.0
-        self.start_walk(sx * KEY_STEP * k, sy * KEY_STEP * k, sw * KEY_TURN,
-                        self.cfg.step_lift, self.key_speed, 0, True)
+    def recalibrated(self, before, torque_on=False):
+        """Re-derive everything from the edited cfg (torque first switched on when asked);
+        restore the calibration `before` and refuse if the default stance became unreachable."""
+        if torque_on:
+            self.bus.torque_all(True)
+            self.torque = True
+            self.mode = IDLE
+        self.kin.refresh()
+        for leg in range(4):
+            self.traj.place(leg, *self.home[leg])
+        self.pose_move.current = [0.0] * 6
+        bad = self.solve_all()
+        if bad:
+            self.cfg.apply_calibration(before)
+            self.kin.refresh()
+            self.solve_all()
+            raise Refused("refused: the default stance would be unreachable for leg %d (%s)" % (
+                bad[0], ik.REASONS[bad[1]]))
+        if self.torque and self.mode != MANUAL:
+            self._begin_standup()

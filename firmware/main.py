@@ -9,6 +9,7 @@ import health
 import rx28
 from compat import ticks_ms, ticks_diff, sleep_ms
 from controller import Controller, HOLD, WALK, POSE
+from phone import Phone
 from robot_config import RobotConfig
 
 
@@ -38,10 +39,11 @@ def run():
     cfg.tick_hz = board.TICK_HZ
     cfg.servo_baud = board.SERVO_BAUD
     status, message = calib_store.load(cfg)
-    ctl = Controller(cfg, bus, send_line, ticks_ms)
+    mon = health.HealthMonitor(cfg, bus, board.MIN_VOLTAGE, board.MAX_TEMPERATURE)
+    ctl = Controller(cfg, bus, send_line, ticks_ms, health=mon)
+    phone = Phone(ctl, send_line)
     if status != "saved":
         ctl.notify("warning: %s" % message)
-    ctl.health = health.HealthMonitor(cfg, bus, board.MIN_VOLTAGE, board.MAX_TEMPERATURE)
     tick = ctl.tick  # bound once: the timer must not allocate a bound method per tick
 
     def on_timer(_t):
@@ -54,7 +56,7 @@ def run():
 
     ctl.on_rate = arm
     wdt = machine.WDT(timeout=board.WDT_MS) if board.WDT_MS else None
-    send_line(ctl.command("torque", ("on",)))
+    send_line(phone.command("torque", ("on",)))
     arm(cfg.tick_hz)
     rx = bytearray(64)
     rxv = memoryview(rx)
@@ -67,10 +69,10 @@ def run():
             n = bt.readinto(rx) if bt.any() else 0
             if n:
                 last_rx = now
-                ctl.feed(rxv[:n], now)
-            ctl.poll(now)
+                phone.feed(rxv[:n], now)
+            phone.poll(now)
             if button.value() and not pressed:
-                send_line(ctl.command("stop", ()))
+                send_line(phone.command("stop", ()))
             pressed = button.value()
             if wdt:
                 wdt.feed()
@@ -89,7 +91,7 @@ def run():
     except KeyboardInterrupt:
         # Ctrl-C from mpremote or the REPL: park the robot and keep the watchdog fed from
         # the timer, so flashing over the REPL is not cut short by a reset.
-        ctl.command("relax", ())
+        ctl.relax()
         if wdt:
             timer.init(mode=machine.Timer.PERIODIC, period=1000, callback=lambda t: wdt.feed())
         else:

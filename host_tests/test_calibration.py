@@ -7,6 +7,7 @@ import calib_store
 import controller
 import health
 import machine
+import phone
 import rx28
 from robot_config import RobotConfig
 from tools.sim.servos import ServoBus
@@ -24,23 +25,22 @@ class Rig:
         self.bus = rx28.Bus(uart, machine.Pin("PC8", machine.Pin.OUT), 57600)
         self.ms = 0
         self.lines = []
-        self.ctl = controller.Controller(self.cfg, self.bus, self.lines.append, lambda: self.ms)
-        self.ctl.extensions[0].path = str(tmp_path / "calib.json")
-        if with_health:
-            self.ctl.health = health.HealthMonitor(self.cfg, self.bus)
+        mon = health.HealthMonitor(self.cfg, self.bus) if with_health else None
+        self.ctl = controller.Controller(self.cfg, self.bus, self.lines.append, lambda: self.ms, health=mon)
+        self.phone = phone.Phone(self.ctl, self.lines.append, str(tmp_path / "calib.json"))
         self.say("torque on")
         self.run(2.7)
 
     def say(self, text):
         self.lines.clear()
-        self.ctl.feed(text.encode() + b"\r\n", self.ms)
+        self.phone.feed(text.encode() + b"\r\n", self.ms)
         return self.lines[0] if self.lines else None
 
     def run(self, seconds):
         for _ in range(int(seconds * 25)):
             self.ms += 40
             self.ctl.tick()
-            self.ctl.poll(self.ms)
+            self.phone.poll(self.ms)
 
     def servo(self, sid):
         return self.servos.servos[sid]
@@ -211,7 +211,7 @@ def test_rate_is_refused_when_the_bus_cannot_carry_it(tmp_path):
     assert rig.say("rate 100").startswith("err rate 100 Hz needs")
     assert rig.ctl.cfg.tick_hz == 25
     rig.cfg.servo_baud = 1000000  # servos and board moved to 1 Mbps
-    rig.ctl.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), 1000000)
+    rig.ctl.out.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), 1000000)
     armed = []
     rig.ctl.on_rate = armed.append
     assert rig.say("rate 100") == "ok rate 100 Hz"

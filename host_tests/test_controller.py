@@ -1,4 +1,4 @@
-"""Controller on a fake clock and bus: phone errors and keys, pin order, deadman, overruns, tick faults, fuzz."""
+"""Motion controller + phone layer on a fake clock and bus: phone errors and keys, pin order, deadman, overruns, tick faults, fuzz."""
 import copy
 import random
 import re
@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, note, settings, strategies as st
 import bt_cmd
 import controller
 import machine
+import phone
 import rx28
 from robot_config import RobotConfig
 
@@ -55,7 +56,7 @@ class FakeBus:
 
 
 class Robot:
-    """A Controller with a fake millisecond clock; everything it sends is kept in `out`."""
+    """A Controller and its Phone on a fake millisecond clock; everything sent is kept in `out`."""
 
     def __init__(self, bus=None, stand=True):
         self.now = 1000
@@ -63,8 +64,9 @@ class Robot:
         self.bus = bus if bus is not None else FakeBus()
         self.out = []
         self.ctl = controller.Controller(self.cfg, self.bus, self.out.append, lambda: self.now)
+        self.phone = phone.Phone(self.ctl, self.out.append)
         if stand:
-            assert self.ctl.command("torque", ("on",)) == "ok torque on, standing up"
+            assert self.phone.command("torque", ("on",)) == "ok torque on, standing up"
             self.tick(standup_ticks())
             assert self.ctl.mode == "idle"
             assert self.out == ["! standing"]
@@ -74,9 +76,10 @@ class Robot:
         """An independent copy (controller, config, clock, bus, output): cheaper than a new one."""
         r = copy.copy(self)
         r.bus, r.out = FakeBus(), []
-        r.ctl = copy.deepcopy(self.ctl, {id(self.bus): r.bus})
+        r.phone = copy.deepcopy(self.phone, {id(self.bus): r.bus})
+        r.ctl = r.phone.ctl
         r.ctl.clock_ms = lambda: r.now
-        r.ctl.send_line = r.out.append
+        r.ctl.send_line = r.phone.send_line = r.out.append
         r.cfg = r.ctl.cfg
         assert r.ctl.bus is r.bus and r.cfg is not self.cfg and r.ctl.kin.cfg is r.cfg
         return r
@@ -89,7 +92,7 @@ class Robot:
         for _ in range(n):
             self.now += self.period_ms
             self.ctl.tick()
-            self.ctl.poll(self.now)
+            self.phone.poll(self.now)
 
     def seconds(self, s):
         self.tick(int(round(s * self.cfg.tick_hz)))
@@ -97,7 +100,7 @@ class Robot:
     def feed(self, data):
         """Phone bytes now; returns what the controller sent back meanwhile."""
         n = len(self.out)
-        self.ctl.feed(data, self.now)
+        self.phone.feed(data, self.now)
         return self.out[n:]
 
     def send(self, line):
@@ -312,7 +315,7 @@ def test_drive_keys_walk_and_stop_without_replies():
     assert r.ctl.mode == "walk" and r.ctl.continuous
     front = r.ctl.gait.points[1]
     home = r.cfg.default_feet
-    assert front[0][0] - home[0][0] == pytest.approx(controller.KEY_STEP)
+    assert front[0][0] - home[0][0] == pytest.approx(phone.KEY_STEP)
     assert front[0][1] == pytest.approx(home[0][1])
     r.tick(20)
     assert r.feed(b"S") == []
@@ -328,14 +331,14 @@ def test_diagonal_and_turn_keys():
     r.feed(b"G")
     r.tick(3)
     front, home = r.ctl.gait.points[1], r.cfg.default_feet
-    k = controller.KEY_STEP * 0.7071
+    k = phone.KEY_STEP * 0.7071
     assert front[1][0] - home[1][0] == pytest.approx(k) and front[1][1] - home[1][1] == pytest.approx(k)
     r.feed(b"L")  # re-aims the walk: a left turn in place
     r.tick(3)
     assert r.ctl.gait.points[1] != front
     r.feed(b"9")  # key speed 90 %
     r.tick(3)
-    assert r.ctl.gait.speed == pytest.approx(controller.KEY_MIN_SPEED + 0.9 * (controller.KEY_MAX_SPEED - controller.KEY_MIN_SPEED))
+    assert r.ctl.gait.speed == pytest.approx(phone.KEY_MIN_SPEED + 0.9 * (phone.KEY_MAX_SPEED - phone.KEY_MIN_SPEED))
     r.feed(b"S")
     assert r.settle() and feet_home(r.ctl)
     assert r.replies() == []
@@ -375,7 +378,7 @@ def test_direction_pin_high_around_every_uart_write():
         assert rest[i + 2] == ("pin", "PC8", 0)
         writes += 1
     frames = [e[2] for e in rest[1::3] if e[2][4] == 0x83]
-    assert len(frames) == r.ctl.frames == writes - 1  # + the torque-on WRITE
+    assert len(frames) == r.ctl.out.frames == writes - 1  # + the torque-on WRITE
     assert_in_limits(frames)
     machine.reset_stub()
 
@@ -550,9 +553,10 @@ def test_command_exception_is_one_err_reply():
     def boom(a):
         raise ValueError("x")
 
-    r.ctl.cmd_speed = boom
+    r.phone.handlers["speed"] = boom
     assert r.send("speed 5") == ["err internal error: ValueError"]
-    assert r.ctl.errors == 1
+    assert r.phone.errors == 1 and r.ctl.errors == 0
+    assert " errors=1 " in r.reply("status")
     assert r.reply("status").startswith("ok mode=idle")
 
 
@@ -585,7 +589,7 @@ def test_stop_before_the_first_step_ends_the_walk(gait):
         "ok stopping: finishing the step, feet down"]
     assert r.settle(5)
     assert r.notices() == ["! walk done: 0 cycles"]
-    assert r.ctl.mode == "idle" and r.ctl.errors == 0 and feet_home(r.ctl)
+    assert r.ctl.mode == "idle" and r.ctl.errors == r.phone.errors == 0 and feet_home(r.ctl)
 
 
 def test_stop_when_idle():
@@ -671,7 +675,7 @@ ITEM = st.builds(item, st.integers(0, 1 << 24), st.binary(max_size=32))
 
 FUZZ_STOOD = Robot()
 FUZZ_RISING = Robot(stand=False)
-assert FUZZ_RISING.ctl.command("torque", ("on",)) == "ok torque on, standing up"
+assert FUZZ_RISING.phone.command("torque", ("on",)) == "ok torque on, standing up"
 
 
 @settings(max_examples=10000, derandomize=True, deadline=None,
@@ -680,7 +684,7 @@ assert FUZZ_RISING.ctl.command("torque", ("on",)) == "ok torque on, standing up"
 def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
     note(items)
     r = (FUZZ_STOOD if stand_first else FUZZ_RISING).clone()  # torque on; stood up or not yet
-    ctl = r.ctl
+    ctl, ph = r.ctl, r.phone
     expected = [0]
     burst = b""
 
@@ -689,8 +693,8 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
         expected[0] += sum(line_replies(l) for l in lines[:-1])
         assert lines[-1] == b"" or set(lines[-1]) <= set(KEYB)  # a bare key run, taken by gap()
         for i in range(0, len(burst), chunk):
-            ctl.feed(burst[i:i + chunk], r.now)
-        ctl.poll(r.now)
+            ph.feed(burst[i:i + chunk], r.now)
+        ph.poll(r.now)
 
     def gap(ms):
         end = r.now + ms
@@ -706,7 +710,7 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
             gap(data if kind == "gap" else 80)  # a bare key is taken after key_wait_ms
     flush()
     # Whatever happened, "stop" is answered and every motion comes to an end.
-    assert ctl.feed(b"stop\r\n", r.now) is None
+    assert ph.feed(b"stop\r\n", r.now) is None
     assert r.settle(120), (ctl.mode, ctl.motion)
     replies = r.replies()
     assert len(replies) == expected[0] + 1, replies
@@ -715,7 +719,7 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
     if ctl.torque:
         # and it can always get back onto its default stance
         before = len(r.replies())
-        ctl.feed(b"stand\r\n", r.now)
+        ph.feed(b"stand\r\n", r.now)
         assert len(r.replies()) == before + 1
         assert r.settle(120), (ctl.mode, ctl.motion)
         if r.replies()[-1].startswith("ok"):
@@ -725,5 +729,5 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
         assert ctl.kin.check_point(leg, p[0], p[1], p[2]) == 0
     faults = [t for t in r.notices() if t.startswith("! fault")]
     assert faults == [], faults
-    assert ctl.errors == 0
+    assert ctl.errors == ph.errors == 0
     assert_in_limits(r.bus.frames)

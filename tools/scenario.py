@@ -7,6 +7,7 @@ import gc
 import rx28
 from compat import ticks_us, ticks_diff
 from controller import Controller
+from phone import Phone
 from robot_config import RobotConfig
 
 # Each step: (seconds to run before it, bytes to send or None). Lines end in CR LF as typed.
@@ -74,7 +75,7 @@ class FakeClock:
 
 
 def make(keep_frames=True, hz=25):
-    """A stood-up controller on a fake clock with recording bus and reply list."""
+    """A controller and its phone layer, standing up, on a fake clock with recording bus and replies."""
     cfg = RobotConfig()
     cfg.tick_hz = hz
     clock = FakeClock()
@@ -82,11 +83,12 @@ def make(keep_frames=True, hz=25):
     bus = rx28.Bus(uart, NullPin(), cfg.servo_baud)
     replies = []
     ctl = Controller(cfg, bus, replies.append, clock.now, clock.us)
-    ctl.command("torque", ("on",))
-    return ctl, clock, uart, replies
+    phone = Phone(ctl, replies.append)
+    phone.command("torque", ("on",))
+    return ctl, phone, clock, uart, replies
 
 
-def advance(ctl, clock, seconds):
+def advance(ctl, phone, clock, seconds):
     """Run the controller for simulated seconds: the main loop every 10 ms, ticks on period."""
     period = 1000 // ctl.cfg.tick_hz
     end = clock.ms + int(seconds * 1000)
@@ -94,19 +96,19 @@ def advance(ctl, clock, seconds):
         clock.ms += 10 if period >= 10 else period
         if clock.ms % period == 0:
             ctl.tick()
-        ctl.poll(clock.ms)
+        phone.poll(clock.ms)
 
 
 def run_scenario(name):
     """-> (frames as hex strings, reply lines) of one scripted session."""
-    ctl, clock, uart, replies = make()
-    advance(ctl, clock, 2.7)  # stand up
+    ctl, phone, clock, uart, replies = make()
+    advance(ctl, phone, clock, 2.7)  # stand up
     del uart.out[:]
     del replies[:]
     for wait, data in SCENARIOS[name]:
-        advance(ctl, clock, wait)
+        advance(ctl, phone, clock, wait)
         if data is not None:
-            ctl.feed(data, clock.ms)
+            phone.feed(data, clock.ms)
     return [hexlify(f) for f in uart.out], replies
 
 
@@ -119,9 +121,9 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
 
     The collector is paused while measuring, so gc.mem_alloc() differences count every
     byte the ticks allocate; command parsing between ticks is not counted."""
-    ctl, clock, uart, replies = make(keep_frames=False, hz=hz)
-    advance(ctl, clock, 2.7)
-    ctl.timeout_ms = 0  # no deadman: the scenario runs without input
+    ctl, phone, clock, uart, replies = make(keep_frames=False, hz=hz)
+    advance(ctl, phone, clock, 2.7)
+    phone.timeout_ms = 0  # no deadman: the scenario runs without input
     commands = BENCH[name]
     period = 1000 // hz
     sent = 0
@@ -129,7 +131,7 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
     us = 0
     for i in range(warmup + ticks):
         if commands and ctl.mode == "idle":
-            ctl.feed(commands[sent % len(commands)], clock.ms)
+            phone.feed(commands[sent % len(commands)], clock.ms)
             sent += 1
         clock.ms += period
         gc.collect()

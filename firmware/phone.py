@@ -1,0 +1,178 @@
+"""Phone layer: bytes -> bt_cmd reader -> the command table -> one reply per line; drive keys, deadman."""
+import bt_cmd
+import calib_store
+from bt_cmd import ok, err
+from calibration import Calibration
+from compat import ticks_diff
+from controller import Refused
+
+KEY_STEP = 2.5             # cm per drive key step
+KEY_TURN = 8.0             # deg per drive key step
+KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
+KEY_MAX_SPEED = 60.0       # cm/s at key speed q
+FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 16)
+
+
+def _fmt(v):
+    """Short number for replies: 2.5, -3, 0.125."""
+    if v == int(v):
+        return str(int(v))
+    return ("%.3f" % v).rstrip("0")
+
+
+class Phone:
+    """What the phone talks to: feed() its bytes, poll() from the main loop. Commands go to the
+    motion controller `ctl` through its public API; replies go out through send_line(str)."""
+
+    def __init__(self, ctl, send_line, calib_path=calib_store.DEFAULT_PATH):
+        self.ctl = ctl
+        self.send_line = send_line
+        self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 1)
+        self.key_speed = 30.0
+        self.timeout_ms = 1000
+        self.last_rx_ms = ctl.clock_ms()
+        self.errors = 0  # commands that raised (status adds the tick's errors)
+        cal = Calibration(ctl, calib_path)
+        # Every command the phone can send (bt_cmd.TABLE parses them) and its handler.
+        self.handlers = {
+            "walk": self.walk, "stop": self.stop, "stand": self.stand, "pose": self.pose,
+            "speed": self.speed, "gait": self.gait, "timeout": self.timeout, "rate": self.rate,
+            "status": self.status, "estop": self.estop, "relax": self.relax,
+            "torque": self.torque, "help": self.help,
+            "calib": cal.calib, "set": cal.set, "jog": cal.jog, "teach": cal.teach,
+            "capture": cal.capture, "dir": cal.dir, "limit": cal.limit, "save": cal.save,
+            "revert": cal.revert, "factory": cal.factory, "scan": cal.scan, "health": cal.health,
+        }
+
+    # ---- bytes in, replies out --------------------------------------------------------
+
+    def feed(self, data, now_ms):
+        """Bytes from the Bluetooth UART."""
+        if data:
+            self.last_rx_ms = now_ms
+            # A byte makes at most one event: slices shorter than the reader's event queue
+            # never overflow it, so a burst of short lines still gets one reply per line.
+            for i in range(0, len(data), FEED_SLICE):
+                self.reader.feed(data[i:i + FEED_SLICE], now_ms)
+                self._drain_events()
+
+    def poll(self, now_ms):
+        """Main-loop housekeeping: pending drive keys and the deadman."""
+        self.reader.poll(now_ms)
+        self._drain_events()
+        ctl = self.ctl
+        if self.timeout_ms and ctl.walking_on() and ticks_diff(now_ms, self.last_rx_ms) > self.timeout_ms:
+            ctl.stop()
+            ctl.notify("deadman: nothing received for %s s, stopping" % _fmt(self.timeout_ms / 1000))
+
+    def _drain_events(self):
+        while True:
+            ev = self.reader.next_event()
+            if ev is None:
+                return
+            try:
+                if ev[0] == "cmd":
+                    self.send_line(self.command(ev[1], ev[2]))
+                elif ev[0] == "key":
+                    self.key(ev[1])
+                else:
+                    self.send_line(err(ev[1]))
+            except Exception as e:  # noqa: BLE001 - a command must never kill the firmware
+                self.errors += 1
+                self.send_line(err("internal error: %s" % type(e).__name__))
+
+    def command(self, name, args):
+        """Run one parsed command -> its single reply line."""
+        handler = self.handlers.get(name)
+        if handler is None:
+            return err("'%s' is not available in this firmware" % name)
+        try:
+            return handler(args)
+        except Refused as e:
+            return err(str(e))
+
+    # ---- motion commands --------------------------------------------------------------
+
+    def walk(self, a):
+        x, y, w = a[0], a[1], a[2]
+        z = a[3] if len(a) > 3 else self.ctl.cfg.step_lift
+        speed = a[4] if len(a) > 4 else self.ctl.speed
+        cycles = int(a[5]) if len(a) > 5 else 0
+        self.ctl.walk(x, y, w, z, speed, cycles)
+        return ok("walk x=%s y=%s w=%s z=%s speed=%s cycles=%s" % (
+            _fmt(x), _fmt(y), _fmt(w), _fmt(z), _fmt(speed), cycles if cycles else "continuous"))
+
+    def stop(self, a):
+        return ok(self.ctl.stop())
+
+    def stand(self, a):
+        return ok(self.ctl.stand())
+
+    def pose(self, a):
+        self.ctl.pose(a[:6], a[6] if len(a) > 6 else self.ctl.speed)
+        return ok("pose " + " ".join(_fmt(v) for v in a[:6]))
+
+    def speed(self, a):
+        self.ctl.set_speed(a[0])
+        return ok("speed %s cm/s" % _fmt(a[0]))
+
+    def gait(self, a):
+        self.ctl.set_gait(a[0])
+        return ok("gait " + a[0])
+
+    def timeout(self, a):
+        self.timeout_ms = int(a[0] * 1000)
+        return ok("timeout %s s%s" % (_fmt(a[0]), " (deadman off)" if not self.timeout_ms else ""))
+
+    def rate(self, a):
+        self.ctl.set_rate(a[0])
+        return ok("rate %d Hz" % a[0])
+
+    def status(self, a):
+        c = self.ctl
+        return ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
+            c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
+            c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
+            _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz))
+
+    def estop(self, a):
+        self.ctl.estop()
+        return ok("frozen; send 'stand' to step back home or 'relax'")
+
+    def relax(self, a):
+        self.ctl.relax()
+        return ok("torque off")
+
+    def torque(self, a):
+        if a[0] == "off":
+            return self.relax(a)
+        return ok(self.ctl.torque_on())
+
+    def help(self, a):
+        if a:
+            return ok(" | ".join(bt_cmd.help_text(a[0])))
+        return ok("commands: " + " ".join(c[0] for c in bt_cmd.TABLE) + " (help NAME for details)")
+
+    # ---- drive keys -------------------------------------------------------------------
+
+    def key(self, ch):
+        """One drive key: walk, turn, stop or set the key speed; keys get no reply."""
+        frac = bt_cmd.key_speed_fraction(ch)
+        if frac is not None:
+            self.key_speed = KEY_MIN_SPEED + frac * (KEY_MAX_SPEED - KEY_MIN_SPEED)
+            self.ctl.retime(self.key_speed)
+            return
+        if ch == "S":
+            self.ctl.stop()
+            return
+        act = bt_cmd.KEY_ACTIONS.get(ch)
+        if act is None:
+            return
+        sx, sy, sw = act
+        # Diagonal keys keep the step length: each component is step / sqrt(2).
+        k = 0.7071 if sx and sy else 1.0
+        try:
+            self.ctl.walk(sx * KEY_STEP * k, sy * KEY_STEP * k, sw * KEY_TURN,
+                          self.ctl.cfg.step_lift, self.key_speed, 0)
+        except Refused:
+            pass  # keys get no reply: a refused key changes nothing

@@ -1,0 +1,33 @@
+"""Layering: the phone's one handler table matches the parser's commands; handlers use only the controller's public API."""
+import os
+import re
+
+import bt_cmd
+import controller
+import phone
+from robot_config import RobotConfig
+
+FIRMWARE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "firmware")
+
+
+def test_every_parsed_command_has_exactly_one_handler():
+    ctl = controller.Controller(RobotConfig(), None, [].append, lambda: 0)
+    handlers = phone.Phone(ctl, [].append).handlers
+    assert sorted(handlers) == sorted(c[0] for c in bt_cmd.TABLE)
+    assert all(callable(h) for h in handlers.values())
+
+
+def test_a_refused_request_is_one_err_reply_and_changes_nothing():
+    ctl = controller.Controller(RobotConfig(), None, [].append, lambda: 0)
+    p = phone.Phone(ctl, [].append)
+    assert p.command("walk", (1.0, 0.0, 0.0)) == "err torque is off: send 'torque on' first"
+    assert ctl.mode == controller.RELAXED and ctl.motion is None
+
+
+def test_handlers_only_use_the_public_api():
+    for name in ("phone.py", "calibration.py"):
+        with open(os.path.join(FIRMWARE, name)) as f:
+            src = f.read()
+        assert not re.search(r"\bctl\._", src), name              # no private members
+        assert not re.search(r"\bctl\.\w+(\[[^]]*\])?\s*[-+]?=(?!=)", src), name  # no field writes
+        assert "getattr" not in src, name
