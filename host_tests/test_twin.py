@@ -176,3 +176,16 @@ def test_yaw_is_unwrapped():
     twin.data.qvel[5] = 4.0
     twin.step(2.0)
     assert twin.body_pose()[5] > 2 * math.pi
+
+
+def test_twin_geometry_is_the_firmware_config():
+    """The twin is built from RobotConfig: for random joint angles its FK is the firmware's."""
+    import ik
+    from robot_config import RobotConfig
+    kin = ik.LegKinematics(RobotConfig())
+    rng = random.Random(7)
+    for _ in range(200):
+        leg = rng.randrange(4)
+        q = [rng.uniform(-1.2, 1.2), rng.uniform(-1.2, 1.5), rng.uniform(0.3, 2.5)]
+        want = np.array(kin.fk(leg, *q)) * 0.01
+        assert np.allclose(leg_fk(GEOM, leg, *q), want, atol=1e-9), (leg, q)

@@ -108,7 +108,7 @@ def one(job):
 
 
 def plan_cm(gait, hz):
-    from tools.bench import plan_distance_cm
+    from tools.bench.plan import plan_distance_cm
     return plan_distance_cm(gait, hz, *DISTANCE)
 
 

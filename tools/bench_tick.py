@@ -3,10 +3,11 @@ import json
 import os
 import sys
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [os.path.join(ROOT, "firmware"), os.path.join(ROOT, "tools", "stubs")]
+from tools import fwload, mpvm
+from tools.fwload import ROOT
 
-from tools import mpvm, scenario  # noqa: E402
+fwload.add_to_path()  # tools/scenario.py imports the firmware by bare name, as on the board
+from tools import scenario  # noqa: E402
 OUT = os.path.join(ROOT, "out", "bench", "tick.json")
 RATES = (25, 50, 100)
 TARGET = 1500  # heap bytes per tick

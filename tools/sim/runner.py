@@ -10,10 +10,10 @@ import sys
 import tempfile
 import time as _time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-FIRMWARE = os.path.join(ROOT, "firmware")
-STUBS = os.path.join(ROOT, "tools", "stubs")
-BOARD_DIR = os.path.join(ROOT, "boards", "STM32F4DISC")
+from tools import fwload
+from tools.fwload import FIRMWARE, ROOT
+from tools.sim.servos import ServoBus
+
 LINE_GAP_MS = 50      # a typed line every 50 ms at most
 END_SETTLE_MS = 1000  # after the script: let the robot settle, then ask for status
 _TICKS_PERIOD = 1 << 30
@@ -355,89 +355,80 @@ class Simulation:
     # ---- a whole run ------------------------------------------------------------------
 
     def run(self):
-        saved_path = list(sys.path)
         saved_time = {n: getattr(_time, n) for n in _CLOCK_NAMES if hasattr(_time, n)}
-        # The firmware's own modules are imported fresh (bound to the simulated clock) and
-        # whatever the caller had imported under those names is put back afterwards.
-        own = [f[:-3] for f in os.listdir(FIRMWARE) if f.endswith(".py")]
-        own += [f[:-3] for f in os.listdir(STUBS) if f.endswith(".py")] + ["board"]
-        saved_modules = {n: sys.modules.pop(n) for n in own if n in sys.modules}
         for n in _CLOCK_NAMES:
             setattr(_time, n, getattr(self, n))
-        sys.path[:0] = [FIRMWARE, STUBS, BOARD_DIR]
         try:
-            import machine
-            import board
-            import ik
-            from robot_config import RobotConfig
-            for name, value in self.board_overrides.items():
-                if not hasattr(board, name):
-                    raise ValueError("board.py has no %s" % name)
-                setattr(board, name, value)
-            machine.reset_stub()
-            self.machine, self.board = machine, board
-            self.de_level = 0
-            cfg = RobotConfig()
-            self.bus = bus = __import__("tools.sim.servos", fromlist=["ServoBus"]).ServoBus(
-                cfg.servo_ids, cfg.centres, self.zero_error, self.seed)
-            bus.set_baud(self.servo_baud or board.SERVO_BAUD)
-            true_cfg = RobotConfig()
-            true_cfg.centres = bus.true_centres()
-            true_cfg.limits_min = [0] * 12
-            true_cfg.limits_max = [1023] * 12
-            self.true_kin = ik.LegKinematics(true_cfg)
-            self.cfg = cfg
-            self.twin = None
-            if self.physics == "mujoco":
-                self._setup_twin()
-                if self.imu != "none" and getattr(board, "IMU_I2C", None) is not None:
-                    from tools.sim.mpu6050 import MPU6050Model
-                    self.imu_model = MPU6050Model(self.seed)
-                    machine.I2C.attach(board.IMU_I2C, board.IMU_ADDR, self.imu_model)
-            else:
-                from tools.sim.body import KinematicBody
-                self.body = KinematicBody(self.foot_points())
-            bus.on_sync = self.on_sync
-            # The servo UART exists once main.py opened it: hook the bus up then.
-            orig_uart = machine.UART
-
-            class WiredUART(orig_uart):
-                def __init__(s, id, *a, **kw):
-                    orig_uart.__init__(s, id, *a, **kw)
-                    if id == board.SERVO_UART:
-                        s.peer = lambda data: bus.receive(data, s.baudrate)
-
-            machine.UART = WiredUART
-            self.wall0 = wall0 = _time.perf_counter()
-            cwd = os.getcwd()
-            flash = self.flash_dir or tempfile.mkdtemp(prefix="sim-flash-")
-            os.makedirs(flash, exist_ok=True)
-            os.chdir(flash)  # the board runs main.py in /flash
-            try:
-                runpy.run_path(os.path.join(FIRMWARE, "main.py"), run_name="__main__")
-            except SimEnd:
-                pass
-            finally:
-                os.chdir(cwd)
-                if not self.flash_dir:
-                    shutil.rmtree(flash, ignore_errors=True)
-            machine.UART = orig_uart
-            self._check_events()
-            self._collect_bt(self.now_us // 1000)
-            if not self.samples:  # stopped before the first SYNC WRITE (a TCP client left early)
-                self.on_sync()
-            self.wall_seconds = _time.perf_counter() - wall0
+            # The firmware's own modules are imported fresh (bound to the simulated clock) and
+            # whatever the caller had imported under those names is put back afterwards.
+            with fwload.isolated("machine", "board", "ik", "robot_config", board=True) as mods:
+                self._run_main(*mods)
         finally:
-            sys.path[:] = saved_path
             for n in _CLOCK_NAMES:
                 if n in saved_time:
                     setattr(_time, n, saved_time[n])
                 elif hasattr(_time, n):
                     delattr(_time, n)
-            for name in own:
-                sys.modules.pop(name, None)
-            sys.modules.update(saved_modules)
         return self.metrics()
+
+    def _run_main(self, machine, board, ik, robot_config):
+        """Wire the simulated bus and body to the stub machine, then run firmware/main.py."""
+        for name, value in self.board_overrides.items():
+            if not hasattr(board, name):
+                raise ValueError("board.py has no %s" % name)
+            setattr(board, name, value)
+        machine.reset_stub()
+        self.machine, self.board = machine, board
+        self.de_level = 0
+        cfg = robot_config.RobotConfig()
+        self.bus = bus = ServoBus(cfg.servo_ids, cfg.centres, self.zero_error, self.seed)
+        bus.set_baud(self.servo_baud or board.SERVO_BAUD)
+        true_cfg = robot_config.RobotConfig()
+        true_cfg.centres = bus.true_centres()
+        true_cfg.limits_min = [0] * 12
+        true_cfg.limits_max = [1023] * 12
+        self.true_kin = ik.LegKinematics(true_cfg)
+        self.cfg = cfg
+        self.twin = None
+        if self.physics == "mujoco":
+            self._setup_twin()
+            if self.imu != "none" and getattr(board, "IMU_I2C", None) is not None:
+                from tools.sim.mpu6050 import MPU6050Model
+                self.imu_model = MPU6050Model(self.seed)
+                machine.I2C.attach(board.IMU_I2C, board.IMU_ADDR, self.imu_model)
+        else:
+            from tools.sim.body import KinematicBody
+            self.body = KinematicBody(self.foot_points())
+        bus.on_sync = self.on_sync
+        # The servo UART exists once main.py opened it: hook the bus up then.
+        orig_uart = machine.UART
+
+        class WiredUART(orig_uart):
+            def __init__(s, id, *a, **kw):
+                orig_uart.__init__(s, id, *a, **kw)
+                if id == board.SERVO_UART:
+                    s.peer = lambda data: bus.receive(data, s.baudrate)
+
+        machine.UART = WiredUART
+        self.wall0 = wall0 = _time.perf_counter()
+        cwd = os.getcwd()
+        flash = self.flash_dir or tempfile.mkdtemp(prefix="sim-flash-")
+        os.makedirs(flash, exist_ok=True)
+        os.chdir(flash)  # the board runs main.py in /flash
+        try:
+            runpy.run_path(os.path.join(FIRMWARE, "main.py"), run_name="__main__")
+        except SimEnd:
+            pass
+        finally:
+            os.chdir(cwd)
+            if not self.flash_dir:
+                shutil.rmtree(flash, ignore_errors=True)
+        machine.UART = orig_uart
+        self._check_events()
+        self._collect_bt(self.now_us // 1000)
+        if not self.samples:  # stopped before the first SYNC WRITE (a TCP client left early)
+            self.on_sync()
+        self.wall_seconds = _time.perf_counter() - wall0
 
     def metrics(self):
         s0, s1 = self.samples[0], self.samples[-1]

@@ -4,15 +4,18 @@ import math
 import mujoco
 import numpy as np
 
+from tools import fwload
+
 CM = 0.01
 RX28_STALL_NM = 3.7          # stall torque at 18.5 V
 RX28_MAX_SPEED = 8.3         # rad/s, ~80 rpm no-load at the output shaft
 RX28_STEP_RAD = math.radians(300.0 / 1023.0)
 
+_CFG = fwload.load("robot_config")[0].RobotConfig()  # the firmware's geometry, one source
 DEFAULT_GEOM = {
-    "l1": 3.0, "l2": 5.5, "l3": 9.0,                     # cm
-    "hips": [(6.0, -6.0, 0.0), (6.0, 6.0, 0.0), (-6.0, 6.0, 0.0), (-6.0, -6.0, 0.0)],
-    "yaws_deg": [-45.0, 45.0, 135.0, -135.0],
+    "l1": _CFG.l1, "l2": _CFG.l2, "l3": _CFG.l3,         # cm
+    "hips": [tuple(h) for h in _CFG.hips],
+    "yaws_deg": list(_CFG.hip_yaw_deg),
     "foot_radius_cm": 0.8,
     "body_size_cm": (16.0, 16.0, 5.0),
     "body_mass_kg": 0.90,      # battery + board + frame; servos and links are added on top

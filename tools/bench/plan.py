@@ -1,0 +1,65 @@
+"""What the firmware itself plans (no twin): phase ticks, gait travel, trot floor, bus budget."""
+import math
+
+from tools import fwload
+from tools.bench.experiments import GAIT_DISTANCE, LIFT
+
+
+def phase_ticks(step, speed, lift=LIFT, period=0.04):
+    """Ticks of the dualpod's two phase kinds at a foot speed: (swing+stance, put-down)."""
+    ticks_for = fwload.load("trajectory")[0].ticks_for
+    swing = ticks_for(math.hypot(2 * step, lift), speed, period)
+    stance = ticks_for(2 * step, speed, period)
+    down = ticks_for(lift, speed, period)
+    return max(swing, stance), down
+
+
+def plan_distance_cm(gait_name, hz=25, step=GAIT_DISTANCE[0], speed=GAIT_DISTANCE[1],
+                     cycles=GAIT_DISTANCE[2]):
+    """Body travel the firmware's gait commands (planted feet's mean travel, no slip), cm."""
+    with fwload.isolated("gait", "trajectory", "robot_config") as (gait, trajectory, cfg_mod):
+        cfg = cfg_mod.RobotConfig()
+        cfg.tick_hz = hz
+        home = cfg.default_feet
+        traj = trajectory.FootTrajectories(4, cfg.period)
+        for leg in range(4):
+            traj.place(leg, *home[leg])
+        g = gait.GAITS[gait_name](traj, home)
+        g.start(*gait.walk_points(home, step, 0, 0), LIFT, speed, cycles)
+        dist, alive = 0.0, True
+        while alive:
+            before = [list(p) for p in traj.pos]
+            alive = g.update()
+            traj.advance()
+            down = [i for i in range(4) if traj.pos[i][2] == before[i][2] == home[i][2]]
+            if down:
+                dist -= sum(traj.pos[i][0] - before[i][0] for i in down) / len(down)
+    return dist
+
+
+def trot_floor():
+    """(MIN_SWING_TICKS, MIN_SWING_S) of firmware/trot.py."""
+    trot = fwload.load("trot")[0]
+    return trot.MIN_SWING_TICKS, trot.MIN_SWING_S
+
+
+def rate_note(rates):
+    """What the servo bus needs per tick at 57600 baud: SYNC WRITE + one health READ + compute."""
+    with fwload.isolated("rx28", "controller", "robot_config") as (rx28, controller, cfg_mod):
+        baud = cfg_mod.RobotConfig().servo_baud
+        sync = rx28.wire_us(rx28.sync_write_len(12, 4), baud)
+        read = rx28.wire_us(8, baud) + rx28.wire_us(6 + 4, baud) + 500  # READ 4 bytes, 500 us delay
+        budget = controller.COMPUTE_BUDGET_US
+    need = sync + read + budget
+    accepted = [hz for hz, reply in sorted(rates.items()) if reply.startswith("ok")]
+    text = ("At %d baud a tick needs the SYNC WRITE (%d us) + the firmware's compute budget (%d us) "
+            "= %d us, and with the health READ each tick (%d us: request, reply, 500 us return "
+            "delay) %d us." % (baud, sync, budget, sync + budget, read, need))
+    over = [hz for hz in accepted if need > 1000000 // hz]
+    if over:
+        text += (" The firmware accepts %s Hz although that does not fit the %s us period with the "
+                 "health read (its check leaves the read out): firmware issue; the twin's bus is "
+                 "instant, so those runs show the gait, not the bus." % (
+                     "/".join("%d" % h for h in over), "/".join("%d" % (1000000 // h) for h in over)))
+    text += " Faster rates need the servos at 1 Mbps (board.SERVO_BAUD; not changed here)."
+    return text
