@@ -164,7 +164,8 @@ def test_console_talks_to_the_twin():
     proc = start_tcp_runner(port, "--physics", "mujoco")
     try:
         got = subprocess.run([sys.executable, "-m", "tools.console", "--tcp", "127.0.0.1:%d" % port,
-                              "--send", "status", "--send", "help walk"], cwd=ROOT,
+                              "--connect-wait", "20", "--send", "status", "--send", "help walk"],
+                             cwd=ROOT,
                              capture_output=True, text=True, timeout=30)
         proc.communicate(timeout=20)
     finally:

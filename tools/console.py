@@ -1,26 +1,50 @@
-"""PC console: type robot commands, over Bluetooth serial (pyserial) or TCP to the twin (tools.sim --tcp)."""
+"""PC console for the robot or its twin: a prompt with history, drive keys, readable replies, a live status line."""
 import argparse
+import os
+import select
+import shutil
 import socket
 import sys
 import threading
 import time
 
+from tools.console_text import (KEY_NAMES, KEYMAP, LEAVE, KeyRepeat, live_line, parse_status,
+                                split_keys, wrap_reply)
+
 EOL = b"\r\n"
+PROMPT = "> "
+LIVE_PERIOD_S = 1.0    # `status` poll period of the live line
+HISTORY = os.path.expanduser("~/.quadruped_console_history")
+HELP = """console commands (anything else goes to the robot as typed):
+  :keys   key mode: arrows or WASD drive (F B L R, repeated while held; S on release),
+          space stops (S), 0-9 set the key speed, the RC letters F B L R G I H J S
+          (shifted) are sent as they are, Esc or Enter leaves key mode
+  :live   toggle the live status line (a `status` poll every second)
+  :quit   leave (or Ctrl-D)"""
+
+
+# ---- the link -----------------------------------------------------------------------------
+
+class LinkError(Exception):
+    """Nothing to talk to: the message says what and what to do."""
 
 
 class TcpPort:
     """The twin's Bluetooth UART served by `python -m tools.sim --tcp PORT`."""
 
-    def __init__(self, address, timeout=10.0):
+    def __init__(self, address, wait=0.0):
         host, _, port = address.rpartition(":")
-        deadline = time.monotonic() + timeout
-        while True:  # the runner may still be starting up
+        host = host or "127.0.0.1"
+        deadline = time.monotonic() + wait
+        while True:
             try:
-                self.sock = socket.create_connection((host or "127.0.0.1", int(port)), timeout=1.0)
+                self.sock = socket.create_connection((host, int(port)), timeout=2.0)
                 break
-            except OSError:
-                if time.monotonic() > deadline:
-                    raise
+            except OSError as e:
+                if time.monotonic() >= deadline:
+                    raise LinkError("nothing is listening on %s:%s (%s); start the twin with "
+                                    "`python -m tools.sim --tcp %s`" % (
+                                        host, port, e.strerror or e, port)) from None
                 time.sleep(0.1)
         self.sock.settimeout(0.1)
 
@@ -33,6 +57,8 @@ class TcpPort:
             data = self.sock.recv(4096)
         except socket.timeout:
             return b""
+        except OSError:
+            return None
         return data or None
 
     def close(self):
@@ -44,7 +70,10 @@ class SerialPort:
 
     def __init__(self, device, baud):
         import serial  # pyserial, only needed for a real board
-        self.ser = serial.Serial(device, baud, timeout=0.1)
+        try:
+            self.ser = serial.Serial(device, baud, timeout=0.1)
+        except (serial.SerialException, OSError) as e:
+            raise LinkError("cannot open %s: %s" % (device, e)) from None
 
     def write(self, data):
         self.ser.write(data)
@@ -56,41 +85,241 @@ class SerialPort:
         self.ser.close()
 
 
-class Printer:
-    """Reads the port in the background and prints every complete line."""
+def open_port(args):
+    if args.tcp:
+        return TcpPort(args.tcp, args.connect_wait)
+    return SerialPort(args.serial, args.baud)
 
-    def __init__(self, port, out=sys.stdout):
-        self.port, self.out = port, out
+
+# ---- the terminal ---------------------------------------------------------------------------
+
+def _readline_state():
+    """(the line being typed, how far the cursor is from its end) while input() waits."""
+    try:
+        import ctypes
+        import readline
+        buf = readline.get_line_buffer()
+        point = ctypes.c_int.in_dll(ctypes.CDLL(readline.__file__), "rl_point").value
+        return buf, max(0, len(buf) - point)
+    except (ImportError, OSError, ValueError):
+        return "", 0
+
+
+class Screen:
+    """Prints reply lines above the line being typed (and the live line in the terminal's
+    last row, outside the scrolling region). Plain lines when not on a terminal."""
+
+    def __init__(self, out, tty, wrap):
+        self.out, self.tty, self.wrap = out, tty, wrap
+        self.lock = threading.RLock()
+        self.footer = None  # None: the prompt of readline; else the key-mode line
+        self.reading = False
+        self.live = None
+        self.rows = 0
+
+    def width(self):
+        return max(40, shutil.get_terminal_size().columns - 1)
+
+    def show(self, line, wrap=True):
+        """Print one line from the robot (wrapped if long), or the console's own text (wrap=False)."""
+        lines = wrap_reply(line, self.width()) if self.wrap and wrap else line.split("\n")
+        with self.lock:
+            if self.tty and self.reading:
+                self.out.write("\r\x1b[K")
+            self.out.write("".join(s + "\n" for s in lines))
+            self._redraw_footer()
+            self.out.flush()
+
+    def _redraw_footer(self):
+        if not (self.tty and self.reading):
+            return
+        if self.footer is not None:
+            self.out.write("\r\x1b[K" + self.footer)
+            return
+        buf, back = _readline_state()
+        self.out.write(PROMPT + buf + ("\x1b[%dD" % back if back else ""))
+
+    def set_footer(self, text):
+        with self.lock:
+            self.footer = text[:self.width()]
+            self.out.write("\r\x1b[K" + self.footer)
+            self.out.flush()
+
+    def set_live(self, text):
+        """Show `text` in the last row (None: give the row back to the scrolling region)."""
+        if not self.tty:
+            return
+        with self.lock:
+            rows = shutil.get_terminal_size().lines
+            if text is None:
+                if self.live is not None:
+                    self.out.write("\x1b7\x1b[r\x1b[%d;1H\x1b[K\x1b8" % rows)
+                self.live = None
+            elif (text, rows) != (self.live, self.rows):
+                if self.live is None or rows != self.rows:  # make room, then fence the row off
+                    self.out.write("\n\x1b[A\x1b7\x1b[1;%dr\x1b8" % (rows - 1))
+                self.live, self.rows = text, rows
+                self.out.write("\x1b7\x1b[%d;1H\x1b[K%s\x1b8" % (rows, text[:self.width()]))
+            self.out.flush()
+
+
+class Console:
+    """The link, a reader thread that prints what arrives, the prompt and key mode."""
+
+    def __init__(self, port, screen, live=False):
+        self.port, self.screen = port, screen
+        self.write_lock = threading.Lock()
+        self.sent = []         # lines awaiting their one reply: (sent by "user" or "live", time)
+        self.after_key = False  # the last bytes sent were a key (a line must not glue onto it)
+        self.live_on = live
         self.lines = 0
         self.closed = False
-        self.thread = threading.Thread(target=self._run, daemon=True)
-        self.thread.start()
+        threading.Thread(target=self._read, daemon=True).start()
+        threading.Thread(target=self._poll_live, daemon=True).start()
 
-    def _run(self):
+    def send_keys(self, keys):
+        if keys:
+            with self.write_lock:
+                self.port.write("".join(keys).encode("ascii"))
+                self.after_key = True
+
+    def send_line(self, text, who="user"):
+        with self.write_lock:
+            # a key followed by letters would read as one line ("Fstatus"): end the key first
+            self.port.write((EOL if self.after_key else b"") + text.encode("ascii", "replace") + EOL)
+            self.after_key = False
+            now = time.monotonic()
+            self.sent = [s for s in self.sent if now - s[1] < 5.0] + [(who, now)]
+
+    def _read(self):
         buf = b""
         while not self.closed:
             data = self.port.read()
             if data is None:
                 self.closed = True
+                self.screen.show("(the link closed)", wrap=False)
                 break
             buf += data
             while b"\n" in buf:
-                line, _, buf = buf.partition(b"\n")
-                print(line.rstrip(b"\r").decode("ascii", "replace"), file=self.out, flush=True)
+                raw, _, buf = buf.partition(b"\n")
+                self._line(raw.rstrip(b"\r").decode("ascii", "replace"))
                 self.lines += 1
 
-    def wait_quiet(self, seconds):
-        """Wait until no line arrived for `seconds` (or the port closed)."""
+    def _line(self, text):
+        who = "user"
+        if not text.startswith("!"):  # a reply: to the oldest line still waiting for one
+            with self.write_lock:
+                who = self.sent.pop(0)[0] if self.sent else "user"
+        fields = parse_status(text)
+        if fields is not None and self.live_on:
+            self.screen.set_live(live_line(fields))
+        if fields is None or who != "live":
+            self.screen.show(text)
+
+    def _poll_live(self):
+        while not self.closed:
+            if self.live_on and not any(s[0] == "live" for s in self.sent):
+                self.send_line("status", "live")
+            time.sleep(LIVE_PERIOD_S)
+
+    def toggle_live(self):
+        self.live_on = not self.live_on
+        if not self.live_on:
+            self.screen.set_live(None)
+        else:
+            self.screen.set_live("[live] waiting for status...")
+
+    def wait_quiet(self, seconds, replies_within=10.0):
+        """Wait for the replies to every line sent (at most `replies_within` s), then until no
+        line arrived for `seconds` (or the link closed)."""
+        deadline = time.monotonic() + replies_within
+        while self.sent and not self.closed and time.monotonic() < deadline:
+            time.sleep(0.02)
         seen = -1
         while seen != self.lines and not self.closed:
             seen = self.lines
             time.sleep(seconds)
 
+    def prompt_loop(self):
+        """Line mode: readline prompt with history; `:` lines are the console's own."""
+        try:
+            import readline
+            try:
+                readline.read_history_file(HISTORY)
+            except OSError:
+                pass
+        except ImportError:
+            readline = None
+        self.screen.show("robot commands as typed (help lists them); :keys drive keys, "
+                         ":live status line, :help", wrap=False)
+        try:
+            while not self.closed:
+                self.screen.reading = True
+                try:
+                    line = input(PROMPT)
+                except EOFError:
+                    break
+                finally:
+                    self.screen.reading = False
+                cmd = line.strip().lower()
+                if cmd in (":q", ":quit", ":exit"):
+                    break
+                elif cmd in (":k", ":keys"):
+                    self.key_mode()
+                elif cmd == ":live":
+                    self.toggle_live()
+                elif cmd.startswith(":"):
+                    self.screen.show(HELP, wrap=False)
+                elif cmd:
+                    self.send_line(line.strip())
+        finally:
+            if readline is not None:
+                try:
+                    readline.write_history_file(HISTORY)
+                except OSError:
+                    pass
+            self.screen.set_live(None)
 
-def open_port(args):
-    if args.tcp:
-        return TcpPort(args.tcp)
-    return SerialPort(args.serial, args.baud)
+    def key_mode(self, fd=None):
+        """Drive keys straight from the keyboard until Esc/Enter."""
+        import termios
+        import tty
+        fd = sys.stdin.fileno() if fd is None else fd
+        saved = termios.tcgetattr(fd)
+        rep, pending = KeyRepeat(), ""
+        hint = "keys (arrows/WASD, space stop, 0-9 speed, Esc back): "
+        self.screen.reading = True
+        self.screen.set_footer(hint + "-")
+        try:
+            tty.setcbreak(fd)
+            while not self.closed:
+                ready, _, _ = select.select([fd], [], [], 0.02)
+                now = time.monotonic()
+                keys = []
+                if ready:
+                    keys, pending = split_keys(pending + os.read(fd, 64).decode("latin-1"))
+                elif pending:  # a lone Esc: nothing followed it
+                    keys, pending = [pending[0]], pending[1:]
+                out = []
+                for k in keys:
+                    if k in LEAVE:
+                        self.send_keys(out + (["S"] if rep.held else []))
+                        return
+                    if k in KEYMAP:
+                        out += rep.press(KEYMAP[k], now)
+                out += rep.poll(now)
+                if out:
+                    self.send_keys(out)
+                    k = out[-1]
+                    self.screen.set_footer(hint + k + " " + KEY_NAMES.get(k, "speed"))
+        except KeyboardInterrupt:  # Ctrl-C: stop the robot, back to the prompt
+            self.send_keys(["S"])
+        finally:
+            termios.tcsetattr(fd, termios.TCSADRAIN, saved)
+            self.screen.footer = None
+            self.screen.reading = False
+            self.screen.out.write("\r\x1b[K")
+            self.screen.out.flush()
 
 
 def main(argv=None):
@@ -99,24 +328,37 @@ def main(argv=None):
     where.add_argument("--serial", metavar="DEVICE", help="serial port of the Bluetooth module")
     where.add_argument("--tcp", metavar="HOST:PORT", help="the twin: python -m tools.sim --tcp PORT")
     ap.add_argument("--baud", type=int, default=9600)
+    ap.add_argument("--connect-wait", type=float, default=0.0, metavar="S",
+                    help="with --tcp: keep trying this long (a runner still starting up)")
+    ap.add_argument("--live", action="store_true", help="start with the live status line on")
+    ap.add_argument("--raw", action="store_true", help="print replies as received, unwrapped")
     ap.add_argument("--send", action="append", metavar="LINE",
                     help="send this line (repeatable), print the replies and exit")
     ap.add_argument("--wait", type=float, default=0.5,
-                    help="with --send: quit after this long without a reply (s)")
+                    help="with --send or piped input: quit after this long without a reply (s)")
     args = ap.parse_args(argv)
-    port = open_port(args)
-    printer = Printer(port)
-    lines = args.send if args.send else sys.stdin
     try:
-        for line in lines:
-            port.write(line.rstrip("\r\n").encode("ascii", "replace") + EOL)
-            if args.send:
+        port = open_port(args)
+    except LinkError as e:
+        print("console: %s" % e, file=sys.stderr)
+        return 1
+    interactive = not args.send and sys.stdin.isatty() and sys.stdout.isatty()
+    screen = Screen(sys.stdout, interactive, wrap=not args.raw and sys.stdout.isatty())
+    con = Console(port, screen, live=args.live and interactive)
+    try:
+        if interactive:
+            if args.live:
+                screen.set_live("[live] waiting for status...")
+            con.prompt_loop()
+        else:
+            for line in args.send or sys.stdin:
+                con.send_line(line.rstrip("\r\n"))
                 time.sleep(0.05)
-        printer.wait_quiet(args.wait)
+            con.wait_quiet(args.wait)
     except KeyboardInterrupt:
         pass
     finally:
-        printer.closed = True
+        con.closed = True
         port.close()
     return 0
 
