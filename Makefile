@@ -3,9 +3,27 @@ PYTHON ?= $(shell command -v python3.11 || command -v python3)
 PY := .venv/bin/python
 STAMP := .venv/.setup-stamp
 
-.PHONY: setup test sim bench bench-tick bench-speed clean
+# Debian packages the viewer test needs (a virtual X display, Mesa's software OpenGL, the X
+# libraries GLFW loads): installed only when missing, only as root with apt-get; otherwise the
+# test skips and says why.
+SYSTEM_PACKAGES := xvfb libgl1-mesa-dri libglx-mesa0 libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 libxext6
 
-setup: $(STAMP) node_modules/.package-lock.json
+.PHONY: setup system-packages test sim bench bench-tick bench-speed clean
+
+setup: $(STAMP) node_modules/.package-lock.json system-packages
+
+system-packages:
+	@command -v dpkg >/dev/null || exit 0; \
+	missing=$$(for p in $(SYSTEM_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || echo $$p; done); \
+	if [ -z "$$missing" ]; then exit 0; fi; \
+	if [ "$$(id -u)" = 0 ] && command -v apt-get >/dev/null; then \
+		echo "installing Debian packages for the viewer test:" $$missing; \
+		export DEBIAN_FRONTEND=noninteractive; \
+		{ apt-get update -qq && apt-get install -y -qq --no-install-recommends $$missing >/dev/null; } \
+			|| echo "warning: apt-get failed; the viewer test will be skipped"; \
+	else \
+		echo "note: not installing" $$missing "(needs root and apt-get); the viewer test will be skipped"; \
+	fi
 
 $(STAMP): requirements-dev.txt
 	$(PYTHON) -m venv .venv

@@ -70,13 +70,14 @@ class Simulation:
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
                  tcp=None, video=False, flash_dir=None, board=None, servo_baud=None,
-                 imu="mpu6050"):
+                 imu="mpu6050", view=None):
         self.actions = list(actions)
         self.board_overrides = dict(board or {})  # board.py values changed for this run
         self.servo_baud = servo_baud  # bit rate the servos were set to (None: board.SERVO_BAUD)
         self.flash_dir = flash_dir  # the board's /flash (calib.json); None: a fresh empty one
         self.link = tcp          # a TcpLink: run in real time, bytes to and from its client
         self.video = video       # record frames of the twin (offscreen GL)
+        self.view = view         # a tools.sim.view.View: real time, drawn in MuJoCo's viewer
         self.recorder = None
         self.wall0 = None
         self.cap_ms = None if seconds is None else int(seconds * 1000)
@@ -158,6 +159,9 @@ class Simulation:
             self.twin_step(now_ms)
         if self.link is not None and now_ms % TCP_POLL_MS == 0:
             self._serve_link(now_ms)
+        if self.view is not None and not self.view.frame(self, now_ms) and not self.stopped:
+            self.stopped = True  # the window was closed
+            raise SimEnd()
         self._collect_bt(now_ms)
         self._run_script(now_ms)
         if self.end_ms is not None and now_ms >= self.end_ms and not self.stopped:
@@ -589,6 +593,8 @@ def main(argv=None):
     ap.add_argument("--tcp", type=int, metavar="PORT",
                     help="real time: serve the Bluetooth UART on 127.0.0.1:PORT (0 = any free port) "
                          "until the client disconnects or --seconds")
+    ap.add_argument("--view", action="store_true",
+                    help="watch the MuJoCo twin live in MuJoCo's viewer, in real time (needs a display)")
     ap.add_argument("--video", metavar="FILE.gif",
                     help="record the MuJoCo twin (offscreen EGL/OSMesa) as an animated GIF")
     args = ap.parse_args(argv)
@@ -596,6 +602,16 @@ def main(argv=None):
         ap.error("--commands is required (unless --tcp)")
     if args.video and (args.physics != "mujoco" or not args.video.lower().endswith(".gif")):
         ap.error("--video needs --physics mujoco and a .gif file name")
+    view = None
+    if args.view:
+        from tools.sim.view import View, display_problem
+        if args.physics != "mujoco":
+            ap.error("--view needs --physics mujoco")
+        problem = display_problem()
+        if problem:
+            print("error: --view needs a window: %s" % problem, file=sys.stderr)
+            return 2
+        view = View()
     if args.video:
         problem = gl_problem()
         if problem:
@@ -622,12 +638,14 @@ def main(argv=None):
             ap.error("--board-set takes NAME=INTEGER, got %r" % item)
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
                      tcp=link, video=bool(args.video), flash_dir=args.flash, board=board,
-                     servo_baud=args.servo_baud, imu=args.imu)
+                     servo_baud=args.servo_baud, imu=args.imu, view=view)
     try:
         metrics = sim.run()
     finally:
         if link is not None:
             link.close()
+        if view is not None:
+            view.close()
     write_outputs(sim, metrics, args)
     if args.video:
         sim.recorder.save_gif(args.video)
