@@ -71,11 +71,11 @@ def _path_pixels(img):
 
 def test_view_under_xvfb(xvfb, tmp_path):
     script = tmp_path / "walk.txt"
-    script.write_text("walk 2.5 0 0 3 30 1\n@wait done\n")
+    script.write_text("walk 2.5 0 0 3 30 2\n@wait done\n")
     env = dict(os.environ, DISPLAY=xvfb)
     env.pop("WAYLAND_DISPLAY", None)
     t0 = time.monotonic()
-    proc = subprocess.Popen(SIM + ["--view", "--commands", str(script), "--seconds", "6"], cwd=ROOT,
+    proc = subprocess.Popen(SIM + ["--view", "--commands", str(script), "--seconds", "8"], cwd=ROOT,
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     shots = []
     try:
@@ -96,5 +96,5 @@ def test_view_under_xvfb(xvfb, tmp_path):
     Image.fromarray(shots[-1]).save(tmp_path / "view.png")
     assert max(_path_pixels(s) for s in shots) > 20  # the walked path is drawn on the floor
     sim_s = float(re.search(r"sim (\d+\.\d) s:", out).group(1))
-    assert re.search(r"\b1 cycles?\b", out), out
+    assert re.search(r"\b2 cycles\b", out), out
     assert wall >= sim_s  # real time: never faster than the wall clock

@@ -75,7 +75,7 @@ class View:
             cam = self.handle.cam
             cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
             cam.trackbodyid = tw._torso
-            cam.distance, cam.elevation, cam.azimuth = 1.0, -35.0, 135.0
+            cam.distance, cam.elevation, cam.azimuth = 0.9, -30.0, 90.0  # from the right side
         self.commander = _find_commander()
         print("view: MuJoCo viewer open (close the window to end the run)", flush=True)
 
@@ -110,15 +110,18 @@ class View:
     def _draw_path(self):
         import mujoco
         scn = self.handle.user_scn
-        pts = self.path[-(scn.maxgeom + 1):]
-        n = max(0, len(pts) - 1)
-        eye, size = np.eye(3).ravel(), np.zeros(3)
-        for i in range(n):
+        pts = self.path[-scn.maxgeom:]
+        eye = np.eye(3).ravel()
+        # the start: a dot; then the path as a line
+        mujoco.mjv_initGeom(scn.geoms[0], mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, 0.008),
+                            np.array(pts[0]), eye, PATH_RGBA)
+        for i in range(1, len(pts)):
             g = scn.geoms[i]
-            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, size, np.zeros(3), eye, PATH_RGBA)
-            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 3.0, np.array(pts[i]),
-                                 np.array(pts[i + 1]))
-        scn.ngeom = n
+            mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_LINE, np.zeros(3), np.zeros(3), eye,
+                                PATH_RGBA)
+            mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_LINE, 4.0, np.array(pts[i - 1]),
+                                 np.array(pts[i]))
+        scn.ngeom = len(pts)
 
     def _overlay(self, sim, t, yaw):
         import mujoco
