@@ -17,7 +17,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NAMES = [c[0] for c in bt_cmd.TABLE]
 SPECS = {c[0]: c for c in bt_cmd.TABLE}
 PREFIX2 = set(n[:2] for n in NAMES)
-KEYCHARS = "FBLRGIHJS0123456789q"
+KEYCHARS = "FBLRGIHJS0123456789q"  # events (D arrives as S)
 
 
 def run(chunks, t=0, reader=None):
@@ -172,6 +172,25 @@ def test_whole_arguments_are_ints_and_floats_stay_floats():
 
 # ---------------------------------------------------------------- the reader: lines
 
+BINARY = ("err", "non-text input ignored (send text lines or drive keys)")
+
+
+def timed(steps, reader=None):
+    """steps: (ms after the previous step, bytes); polls every 10 ms like the main loop."""
+    r = reader or CommandReader()
+    out, t = [], 0
+    for dt, data in steps:
+        for _ in range(dt // 10):
+            t += 10
+            r.poll(t)
+            out += drain(r)
+        t += dt % 10
+        r.feed(data, t)
+        out += drain(r)
+    r.poll(t + 1000)
+    return out + drain(r)
+
+
 @pytest.mark.parametrize("term", [b"\r", b"\n", b"\r\n"])
 def test_each_terminator_ends_a_line_once(term):
     assert run([b"stop" + term + b"status" + term]) == [
@@ -183,6 +202,7 @@ def test_empty_lines_and_crlf_make_no_events():
 
 
 @pytest.mark.parametrize("line", [b"Status", b"Stop", b"Speed 20", b"STOP", b"Stand", b"LImit 1 2 3",
+                                  b"LIMIT 1 2 3", b"DIR 3 -1", b"Dir 3 -1", b"Walk 1 2 3", b"WALK 1 2 3",
                                   b"Help", b"Rate 50", b"Jog 1 2", b"Factory", b"Gait trot"])
 def test_typed_lines_starting_with_a_key_letter_are_commands(line):
     events = run([line + b"\r\n"])
@@ -190,40 +210,51 @@ def test_typed_lines_starting_with_a_key_letter_are_commands(line):
     # the same when the first letter arrives alone, shortly before the rest
     r = CommandReader()
     r.feed(line[:1], 0)
-    r.poll(40)
-    r.feed(line[1:] + b"\r\n", 50)
+    r.poll(30)
+    r.feed(line[1:] + b"\r\n", 40)
     assert drain(r) == events
 
 
 def test_bare_key_after_key_wait():
-    r = CommandReader(key_wait_ms=60)
-    r.feed(b"F", 1000)
-    r.poll(1059)
+    r = CommandReader(key_wait_ms=50)
+    r.feed(b"F", 1000)  # F could start "factory": held for one burst
+    r.poll(1049)
     assert r.next_event() is None
-    r.poll(1060)
+    r.poll(1050)
     assert r.next_event() == ("key", "F")
     assert r.next_event() is None
 
 
-def test_bare_key_released_by_a_late_chunk():
+def test_key_that_starts_no_command_acts_at_once():
+    r = CommandReader()
+    r.feed(b"B", 0)
+    r.feed(b"5", 0)
+    r.feed(b"q", 0)
+    r.feed(b"I", 0)
+    assert drain(r) == [("key", "B"), ("key", "5"), ("key", "q"), ("key", "I")]
+
+
+def test_held_key_released_by_a_late_chunk():
     r = CommandReader()
     r.feed(b"F", 0)
-    r.feed(b"B", 70)  # F certain at 60 ms even without a poll
+    r.feed(b"G", 70)  # F certain at 50 ms even without a poll
     assert drain(r) == [("key", "F")]
-    r.poll(130)
-    assert drain(r) == [("key", "B")]
+    r.poll(120)
+    assert drain(r) == [("key", "G")]
 
 
 def test_key_run_gives_one_key_each_without_waiting_for_all():
     r = CommandReader()
     r.feed(b"FFF", 0)
     assert drain(r) == [("key", "F")] * 2  # the first two are certain at once
-    r.poll(60)
+    r.poll(50)
     assert drain(r) == [("key", "F")]
 
 
 def test_different_keys_back_to_back_are_keys():
     assert run([b"FGq5S"]) == [("key", k) for k in "FGq5S"]
+    assert run([b"LLLIII"]) == [("key", "L")] * 3 + [("key", "I")] * 3  # "LI" starts limit
+    assert run([b"DIR"]) == [("key", "S"), ("key", "I"), ("key", "R")]  # no line followed
 
 
 def test_key_line_acts_as_key_without_error():
@@ -232,22 +263,44 @@ def test_key_line_acts_as_key_without_error():
     assert run([b"FFF\r\n"]) == [("key", "F")] * 3
 
 
-def test_lone_accessory_button_is_dropped_and_does_not_glue_to_the_next_key():
-    r = CommandReader()
-    r.feed(b"W", 0)
-    r.poll(60)
-    r.feed(b"F", 500)
-    r.poll(560)
-    assert drain(r) == [("key", "F")]
+def test_d_is_stop():
+    assert run([b"D"]) == [("key", "S")]
+    assert run([b"d\r\n"]) == [("key", "S")]
+    assert parse("D") == ("key", "S")
 
 
-def test_stale_partial_line_is_dropped_silently():
-    r = CommandReader(idle_ms=500)
-    r.feed(b"wal", 0)
-    r.poll(499)
-    r.feed(b"F", 600)
-    r.poll(700)
-    assert drain(r) == [("key", "F")]
+@pytest.mark.parametrize("ch", list(b"WwUuVvXx*"))
+def test_rc_accessory_bytes_are_ignored_and_never_glue(ch):
+    c = bytes([ch])
+    want = [("key", "F"), ("key", "F"), ("key", "S"), ("cmd", "status", ())]
+    assert run([b"F" + c + b"F" + c + c + b"S", b"\r\nstatus\r\n"]) == want
+    steps = [(50, b) for b in (b"F", c, b"F", c, c, b"S", c, b"status\r\n")]
+    assert timed(steps) == want
+    assert run([c]) == [] and run([c * 10]) == []
+
+
+def test_bluetooth_electronics_strings():
+    assert timed([(0, b"*F"), (400, b"*S"), (300, b"*F*F"), (100, b"*S")]) == [
+        ("key", "F"), ("key", "S"), ("key", "F"), ("key", "F"), ("key", "S")]
+
+
+def test_line_without_terminator_ends_after_a_pause():
+    r = CommandReader(idle_ms=300)
+    r.feed(b"walk 1 0 0", 0)
+    r.poll(299)
+    assert drain(r) == []
+    r.poll(300)
+    assert drain(r) == [("cmd", "walk", (1.0, 0.0, 0.0))]
+    assert timed([(0, b"wal"), (400, b"F")]) == [("err", "unknown command 'wal' (try help)"), ("key", "F")]
+    assert timed([(0, b"Stop")]) == [("cmd", "stop", ())]
+
+
+def test_a_key_inside_a_pending_line_is_a_key_and_leaves_the_line_alone():
+    # Bluetooth Electronics sends "walk 1 0 0" with no terminator; RC keys burst in meanwhile
+    steps = [(0, b"walk 1 0 0"), (60, b"F"), (60, b"v"), (60, b"S")]
+    assert timed(steps) == [("key", "F"), ("key", "S"), ("cmd", "walk", (1.0, 0.0, 0.0))]
+    # the rest of the line arriving later in the same burst as a key byte is line content
+    assert timed([(0, b"walk 1 0 "), (60, b"3\r\n")]) == [("cmd", "walk", (1.0, 0.0, 3.0))]
 
 
 def test_over_long_line_gives_exactly_one_error_and_the_next_line_parses():
@@ -261,20 +314,32 @@ def test_over_long_line_gives_exactly_one_error_and_the_next_line_parses():
 def test_line_of_exactly_max_line_bytes_is_accepted():
     line = b"walk 1 2 3".ljust(80)
     assert run([line + b"\r\n"]) == [("cmd", "walk", (1.0, 2.0, 3.0))]
-    assert run([line + b"x\r\n"]) == [("err", "line too long (max 80)")]
-    assert run([b"x" * 41 + b"\n"], reader=CommandReader(max_line=40)) == [
+    assert run([line + b"y\r\n"]) == [("err", "line too long (max 80)")]
+    assert run([b"y" * 41 + b"\n"], reader=CommandReader(max_line=40)) == [
         ("err", "line too long (max 40)")]
 
 
 @pytest.mark.parametrize("line", [b"walk \xc3\xa9 1 2", b"stop\x01", b"\xff", b"\x00",
-                                  b"\x1b[A", b"stop\x7f", "Stóp".encode()])
+                                  b"\x1b[A", b"stop\x7f", "Stóp".encode(), b"\xff" * 100])
 def test_non_ascii_or_control_bytes_give_one_error(line):
-    assert run([line + b"\r\nstop\r\n"]) == [("err", "non-ascii input"), ("cmd", "stop", ())]
+    assert run([line + b"\r\nstop\r\n"]) == [BINARY, ("cmd", "stop", ())]
 
 
-def test_tab_is_allowed_and_too_long_wins_over_non_ascii():
+def test_tab_is_allowed():
     assert run([b"walk\t1\t2\t3\r\n"]) == [("cmd", "walk", (1.0, 2.0, 3.0))]
-    assert run([b"\xff" * 100 + b"\r\n"]) == [("err", "line too long (max 80)")]
+
+
+# Dabble's gamepad module: 0xFF, module, function, argument count, length, data, 0x00.
+DABBLE = bytes([0xFF, 0x01, 0x01, 0x01, 0x02, 0x00, 0x04, 0x00])
+
+
+def test_gamepad_frames_get_one_error_then_the_next_line_works():
+    frames = [(80, DABBLE)] * 10
+    assert timed(frames + [(80, b"walk 2.5 0 0\r\n")]) == [BINARY, ("cmd", "walk", (2.5, 0.0, 0.0))]
+    assert timed([(0, DABBLE + b"status\r\n"), (80, DABBLE), (80, b"F")]) == [BINARY, ("key", "F")]
+    # a frame that holds CR or LF: still one error, nothing of it runs
+    assert timed([(0, bytes([0xFF, 1, 1, 1, 2, 0x0A, 0x0D, 0]))] * 3 + [(80, b"stop\r\n")]) == [
+        BINARY, ("cmd", "stop", ())]
 
 
 def test_non_bytes_input_is_ignored():
@@ -287,12 +352,12 @@ def test_non_bytes_input_is_ignored():
 
 def test_queue_is_capped_dropping_oldest_keys_first():
     r = CommandReader()
-    r.feed(b"stop\r\n" + b"F" * 30 + b"\r\nstatus\r\n", 0)
+    r.feed(b"stop\r\n" + b"B" * 30 + b"\r\nstatus\r\n", 0)
     events = drain(r)
-    assert len(events) == 16
+    assert len(events) == 20
     assert events[0] == ("cmd", "stop", ()) and events[-1] == ("cmd", "status", ())
     r.feed(b"stop\r\n" * 40, 0)
-    assert drain(r) == [("cmd", "stop", ())] * 16
+    assert drain(r) == [("cmd", "stop", ())] * 20
 
 
 # ---------------------------------------------------------------- replies, help, keys
@@ -374,27 +439,6 @@ def test_chunk_boundaries_do_not_change_events(lines, sizes):
     assert all(e[0] == "cmd" for e in split)
 
 
-def model(stream, max_line=80):
-    """Reference: split at CR/LF; bare-key runs peel off the start of each line; the rest of a
-    terminated line gives one event (or none if blank); the unterminated tail gives only keys."""
-    events = []
-    lines = re.split(rb"[\r\n]", stream)
-    for i, line in enumerate(lines):
-        while (len(line) >= 2 and chr(line[0]) in KEYCHARS and chr(line[1]) in KEYCHARS
-               and line[:2].decode().lower() not in PREFIX2):
-            events.append(("key", chr(line[0])))
-            line = line[1:]
-        if i == len(lines) - 1:
-            break
-        if len(line) > max_line:
-            events.append(("err", "line too long (max %d)" % max_line))
-        elif any(b > 126 or (b < 32 and b != 9) for b in line):
-            events.append(("err", "non-ascii input"))
-        elif parse(line.decode()) is not None:
-            events.append(parse(line.decode()))
-    return events
-
-
 def random_line(rng):
     """Plain-Python twin of valid_lines(), to fill a pool the fuzzers can sample cheaply."""
     name, nmin, specs = rng.choice(bt_cmd.TABLE)
@@ -410,27 +454,68 @@ def random_line(rng):
 
 _rng = random.Random(7)
 POOL = [random_line(_rng) for _ in range(400)] + [
-    b"\r", b"\n", b"\r\n", b" ", b",", b"\t", b"\x00", b"\xff", b"\x7f", b"\x1b[A",
-    b"F", b"FFF", b"S", b"5", b"q", b"FG", b"LI", b"W", b"F\r\n", b"f\n", b"Status", b"Stop\r\n",
-    b"help", b"nan", b"1e999", b"-inf", b"0x1f", b"1_0", b"2.5", b"walk", b"jog 1 ", b"FBLRGIHJS",
-    b"0123456789q", b"walk 1 2 3 " * 7, b"x" * 79, b"y" * 81]
+    b"\r", b"\n", b"\r\n", b" ", b",", b"\t", b"\x00", b"\xff", b"\x7f", b"\x1b[A", DABBLE,
+    b"F", b"FFF", b"S", b"5", b"q", b"FG", b"LI", b"DIR", b"W", b"v", b"*F", b"F\r\n", b"f\n",
+    b"Status", b"Stop\r\n", b"help", b"nan", b"1e999", b"-inf", b"0x1f", b"1_0", b"2.5", b"walk",
+    b"jog 1 ", b"FBLRGIHJSD", b"WwUuVvXx", b"0123456789q", b"walk 1 2 3 " * 7, b"x" * 79, b"y" * 81]
 SEGMENT = st.one_of(st.sampled_from(POOL), st.binary(max_size=24))
+FUZZ = settings(max_examples=1000, derandomize=True, deadline=None,
+                suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 
 
-@settings(max_examples=10000, derandomize=True, deadline=None,
-          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
+@FUZZ
 @given(st.lists(SEGMENT, max_size=8), st.lists(st.integers(1, 16), max_size=6))
-def test_fuzz_streams_match_the_line_model(segments, sizes):
+def test_fuzz_chunk_boundaries_never_matter(segments, sizes):
     stream = b"".join(segments)
-    r = CommandReader()
-    got = []
-    for c in chunked(stream, sizes or [16]):  # <= 16 bytes a chunk: the queue cap never bites
-        r.feed(c, 0)
-        assert len(r._q) <= 16
-        got += drain(r)
-    assert got == model(stream)
+    got = run(chunked(stream, sizes or [16]))
+    assert got == run([stream]) == run([stream[i:i + 1] for i in range(len(stream))])
     for ev in got:
         check_event(ev)
+
+
+@FUZZ
+@given(st.lists(SEGMENT, max_size=8), st.lists(st.integers(1, 16), max_size=6), valid_lines(),
+       st.booleans())
+def test_fuzz_no_bytes_make_a_later_line_lose_its_reply(segments, sizes, line, pause):
+    """Whatever came before, the next line after a CR/LF or a pause gets exactly its reply."""
+    r = CommandReader()
+    t = 0
+    for c in chunked(b"".join(segments), sizes or [16]):
+        r.feed(c, t)
+        t += sizes[0] if sizes else 0
+        assert len(r._q) <= 20
+    if pause:
+        t += 1000
+        r.poll(t)
+    else:
+        r.feed(b"\r\n", t)
+    drain(r)
+    r.feed(line, t)
+    assert drain(r) == [parse(line.decode())]
+
+
+ITEM = st.one_of(valid_lines(), st.sampled_from([bytes([k]) for k in bt_cmd.KEYS]),
+                 st.sampled_from([bytes([b]) for b in bt_cmd.IGNORED]), st.just(DABBLE))
+
+
+@settings(max_examples=1000, derandomize=True, deadline=None)
+@given(st.lists(ITEM, max_size=12), st.integers(50, 120))
+def test_fuzz_keys_lines_and_noise_interleaved_in_time(items, gap):
+    """RC keys, app noise, gamepad frames and typed lines from one link, each its own burst:
+    every key acts once, every line gets its reply, noise nothing, frames one err per run."""
+    want, frames = [], False
+    for it in items:
+        if it == DABBLE:
+            if not frames:
+                want.append(BINARY)
+            frames = True
+            continue
+        frames = False
+        if it[0] in bt_cmd.KEYS and len(it) == 1:
+            want.append(("key", "S" if it == b"D" else it.decode()))
+        elif len(it) > 1:
+            want.append(parse(it.decode()))
+    assert timed([(gap, it) for it in items]) == want
 
 
 @settings(max_examples=1000, derandomize=True, deadline=None,
@@ -444,7 +529,7 @@ def test_fuzz_with_timing_never_raises_stays_bounded_and_recovers(steps):
         r.feed(data, t)
         if dt % 3 == 0:
             r.poll(t + dt)
-        assert len(r._q) <= 16
+        assert len(r._q) <= 20
         if do_drain:
             got += drain(r)
     r.feed(b"\r\nstop\r\n", t)

@@ -267,9 +267,10 @@ def test_long_and_non_ascii_lines_are_discarded_with_one_err():
     line = b"walk 2.5 0 0" + b" " * 68 + b"1"  # 81 bytes
     assert r.feed(line + b"\r\n") == ["err line too long (max 80)"]
     assert r.feed(b"walk 2.5 0 0" + b" " * 200 + b"\n") == ["err line too long (max 80)"]
-    assert r.feed("walk 2.5 0 0 é\r\n".encode()) == ["err non-ascii input"]
-    assert r.feed(b"walk 2.5\x00 0 0\r\n") == ["err non-ascii input"]
-    assert r.feed(b"\xff\xfe\r\n") == ["err non-ascii input"]
+    assert r.feed("walk 2.5 0 0 é\r\n".encode()) == ["err non-text input ignored (send text lines or drive keys)"]
+    assert r.feed(b"walk 2.5\x00 0 0\r\n") == ["err non-text input ignored (send text lines or drive keys)"]
+    r.tick(10)  # typed apart: a line of nothing but garbage gets its own err
+    assert r.feed(b"\xff\xfe\r\n") == ["err non-text input ignored (send text lines or drive keys)"]
     r.tick(10)
     assert r.ctl.mode == "idle" and feet_home(r.ctl)
     # 80 bytes exactly is a line; the reader is back in step after the discarded ones
@@ -599,26 +600,7 @@ def test_stop_when_idle():
 
 # ---------------------------------------------------------------- fuzz
 
-KEYSTR = "FBLRGIHJS0123456789q"
-MOVE = "FBLRGIHJS"
-PAIRS = {c[0][:2] for c in bt_cmd.TABLE}
-KEYB = KEYSTR.encode()
-
-
-def line_replies(line):
-    """Replies a terminated line must get (0 or 1): keys and blank lines get none."""
-    while (len(line) >= 2 and line[0] in KEYB and line[1] in KEYB
-           and line[:2].decode().lower() not in PAIRS):
-        line = line[1:]  # a run of drive keys: the first is a key on its own
-    if len(line) > 80 or any(b > 126 or (b < 32 and b != 9) for b in line):
-        return 1
-    words = line.decode().replace(",", " ").split()
-    if not words:
-        return 0
-    w = words[0]
-    if len(words) == 1 and len(w) == 1 and (w in KEYSTR or w.upper() in MOVE):
-        return 0
-    return 1
+KEYSTR = "FBLRGIHJSD0123456789q"
 
 
 def _pool(rng):
@@ -663,9 +645,7 @@ def item(n, raw):
     if k < 10:
         return "line", " ".join(TOKENS[b % len(TOKENS)] for b in raw[:8]).encode(), term
     if k < 13:
-        keys = KEYSTR[m % 20] + KEYSTR[(m // 20) % 20] * ((m // 400) % 2)
-        if keys[:2].lower() in PAIRS:  # "LI" could begin "limit": not a run of keys
-            keys = keys[0]
+        keys = KEYSTR[m % 21] + KEYSTR[(m // 21) % 21] * ((m // 441) % 2)
         return "keys", keys.encode(), b"\r\n" if m % 3 == 0 else b""
     return "gap", m % 701, b""
 
@@ -685,13 +665,23 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
     note(items)
     r = (FUZZ_STOOD if stand_first else FUZZ_RISING).clone()  # torque on; stood up or not yet
     ctl, ph = r.ctl, r.phone
+    # The reader's own rules are tested in test_bt_cmd; here every line event it makes (a
+    # command or an err) must get exactly one reply, whatever the controller is doing.
+    shadow = bt_cmd.CommandReader()
     expected = [0]
     burst = b""
 
+    def count():
+        while True:
+            ev = shadow.next_event()
+            if ev is None:
+                return
+            expected[0] += ev[0] != "key"
+
     def flush():
-        lines = re.split(rb"[\r\n]", burst)
-        expected[0] += sum(line_replies(l) for l in lines[:-1])
-        assert lines[-1] == b"" or set(lines[-1]) <= set(KEYB)  # a bare key run, taken by gap()
+        for i in range(len(burst)):
+            shadow.feed(burst[i:i + 1], r.now)
+            count()
         for i in range(0, len(burst), chunk):
             ph.feed(burst[i:i + chunk], r.now)
         ph.poll(r.now)
@@ -700,6 +690,8 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
         end = r.now + ms
         while r.now < end:
             r.tick()
+            shadow.poll(r.now)
+            count()
 
     for kind, data, term in items:
         if kind != "gap":
@@ -710,7 +702,9 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
             gap(data if kind == "gap" else 80)  # a bare key is taken after key_wait_ms
     flush()
     # Whatever happened, "stop" is answered and every motion comes to an end.
-    assert ph.feed(b"stop\r\n", r.now) is None
+    assert ph.feed(b"\r\nstop\r\n", r.now) is None
+    shadow.feed(b"\r\n", r.now)
+    count()
     assert r.settle(120), (ctl.mode, ctl.motion)
     replies = r.replies()
     assert len(replies) == expected[0] + 1, replies

@@ -165,7 +165,7 @@ def test_walk_distance():
 def test_walk_distance_unchanged_by_bad_lines_meanwhile():
     sim, m = run("walk 2.5 0 0 3 30 4\ndance\nwalk 9 0 0\n@raw 80ff0d0a\nwalk 6 6 0\n@wait 8\n")
     assert m["replies"][2:6] == ["err unknown command 'dance' (try help)", "err x must be -6..6 cm",
-                                 "err non-ascii input",
+                                 "err non-text input ignored (send text lines or drive keys)",
                                  "err unreachable: leg 1 (left front) out of reach (too far)"]
     assert m["distance_m"] == pytest.approx(0.40, rel=0.01)
     assert m["cycles"] == 4
