@@ -2,12 +2,19 @@
 import json
 import os
 
-from robot_config import RobotConfig, N_SERVOS
+import ik
+from robot_config import RobotConfig, N_SERVOS, LEG_NAMES
 
 DEFAULT_PATH = "calib.json"  # relative: the board runs main.py in /flash
 FORMAT_VERSION = 1
 MAX_FILE_BYTES = 2048  # a valid file is about 400 bytes; anything bigger is not ours
-KEYS = ("centres", "directions", "limits_min", "limits_max")
+# The fields of the "calib" object, in file order: (name, list length, required). A new field
+# is appended here with required False (a scalar has length 0), so older files stay valid;
+# RobotConfig.calibration() and apply_calibration() carry its value.
+FIELDS = (("centres", N_SERVOS, True), ("directions", N_SERVOS, True),
+          ("limits_min", N_SERVOS, True), ("limits_max", N_SERVOS, True))
+KEYS = tuple([f[0] for f in FIELDS if f[2]])
+_DIR = 0x4000  # S_IFDIR in os.stat()[0]
 
 # load() statuses
 SAVED = "saved"  # the file was valid and its calibration is now in cfg
@@ -37,12 +44,13 @@ def crc32(data, crc=0):
     return ~crc & 0xFFFFFFFF
 
 
-def _ints_text(vals):
-    return "[" + ", ".join([str(v) for v in vals]) + "]"
+def _value_text(v):
+    return "[" + ", ".join([str(x) for x in v]) + "]" if isinstance(v, list) else str(v)
 
 
 def _payload_text(calib):
-    return "{" + ", ".join(['"%s": %s' % (k, _ints_text(calib[k])) for k in KEYS]) + "}"
+    return "{" + ", ".join(['"%s": %s' % (f[0], _value_text(calib[f[0]]))
+                            for f in FIELDS if f[0] in calib]) + "}"
 
 
 def _file_text(calib):
@@ -50,12 +58,12 @@ def _file_text(calib):
     return '{"format": %d, "crc32": %d, "calib": %s}\n' % (FORMAT_VERSION, crc32(payload), payload)
 
 
-def _exists(path):
+def _kind(path):
+    """None when nothing is at path, else "file" or "directory"."""
     try:
-        os.stat(path)
-        return True
+        return "directory" if os.stat(path)[0] & _DIR else "file"
     except OSError:
-        return False
+        return None
 
 
 def _remove(path):
@@ -73,10 +81,14 @@ def _check_calib(calib):
     """None when calib has the four lists of 12 whole numbers, else what is wrong."""
     if not isinstance(calib, dict):
         return "no calibration object"
-    for k in KEYS:
+    for k, n, required in FIELDS:
         vals = calib.get(k)
-        if not isinstance(vals, list) or len(vals) != N_SERVOS:
-            return "%s must list %d values" % (k, N_SERVOS)
+        if vals is None and not required:
+            continue
+        if not n:
+            vals = [vals]
+        elif not isinstance(vals, list) or len(vals) != n:
+            return "%s must list %d values" % (k, n)
         for v in vals:
             if not _int(v):
                 return "%s must be whole numbers" % k
@@ -85,10 +97,14 @@ def _check_calib(calib):
 
 def _parse(path):
     """Read and check a calibration file -> (status, message, calib or None). Never raises."""
+    kind = _kind(path)
+    if kind != "file":
+        return MISSING if kind is None else CORRUPT, "%s is %s" % (
+            path, "missing" if kind is None else "a " + kind + ", not a file"), None
     try:
         f = open(path, "rb")
-    except OSError:
-        return MISSING, "no calibration file %s" % path, None
+    except OSError as e:
+        return CORRUPT, "cannot open %s: %r" % (path, e), None
     try:
         try:
             raw = f.read(MAX_FILE_BYTES + 1)
@@ -134,12 +150,27 @@ def _parse(path):
     return SAVED, "calibration loaded from %s" % path, calib
 
 
+def stance_problem(cfg):
+    """None when every foot of the default stance is reachable with cfg's calibration."""
+    kin = ik.LegKinematics(cfg)
+    units = [0] * N_SERVOS
+    for leg in range(4):
+        p = cfg.default_feet[leg]
+        code = kin.solve(leg, p[0], p[1], p[2], units)
+        if code:
+            return "default stance unreachable for leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code])
+    return None
+
+
 def _apply(cfg, calib, message):
+    """Put calib into cfg, or leave cfg as it was when its values or the stance fail."""
+    before = cfg.calibration()
     try:
-        why = cfg.apply_calibration(calib)
+        why = cfg.apply_calibration(calib) or stance_problem(cfg)
     except Exception as e:  # noqa: BLE001
         why = repr(e)
     if why:
+        cfg.apply_calibration(before)
         return OUT_OF_RANGE, "%s (not applied: %s)" % (message, why)
     return SAVED, message
 
@@ -152,18 +183,17 @@ def load(cfg, path=DEFAULT_PATH):
     save() cut between its write and its rename, the .tmp is renamed into place and applied.
     """
     try:
-        if _exists(path):
+        if _kind(path) is not None:
             status, message, calib = _parse(path)
             if status != SAVED:
                 return status, message
             return _apply(cfg, calib, message)
         tmp = path + ".tmp"
-        if not _exists(tmp):
+        if _kind(tmp) is None:
             return MISSING, "no calibration file %s: defaults kept" % path
         status, message, calib = _parse(tmp)
         if status != SAVED:
-            return MISSING, "no calibration file %s: defaults kept (ignored %s: %s)" % (
-                path, tmp, status)
+            return MISSING, "no calibration file %s: defaults kept (%s: ignored)" % (path, message)
         try:
             os.rename(tmp, path)
             message = "calibration recovered from %s" % tmp
@@ -175,35 +205,47 @@ def load(cfg, path=DEFAULT_PATH):
 
 
 def save(cfg, path=DEFAULT_PATH):
-    """Write cfg's calibration to path atomically (path.tmp, read back, rename) -> None or error."""
+    """Write cfg's calibration to path atomically (path.tmp, read back, rename) -> None or error.
+
+    A failed save leaves path as it was and no path.tmp behind (unless that is not a file)."""
+    tmp = path + ".tmp"
     try:
         calib = cfg.calibration()
         why = _check_calib(calib)
         if why:
             return "not saved: %s" % why
+        if _kind(tmp) == "directory":
+            return "not saved: %s is a directory; remove it" % tmp
         text = _file_text(calib)
-        tmp = path + ".tmp"
-        f = open(tmp, "w")
-        try:
-            n = f.write(text)
-            f.flush()
-            if hasattr(os, "fsync") and hasattr(f, "fileno"):  # CPython
-                os.fsync(f.fileno())
-        finally:
-            f.close()
-        if n is not None and n != len(text):
-            _remove(tmp)
-            return "not saved: short write to %s (%d of %d bytes)" % (tmp, n, len(text))
-        status, message, back = _parse(tmp)
-        if status != SAVED or back != calib:
-            _remove(tmp)
-            return "not saved: read-back of %s failed (%s)" % (tmp, message)
-        os.rename(tmp, path)  # replaces path (POSIX; MicroPython FAT/littlefs)
-        if hasattr(os, "sync") and not hasattr(os, "fsync"):  # MicroPython: flush the block device
-            os.sync()
-        return None
+        why = _write(tmp, text)
+        if why is None:
+            status, message, back = _parse(tmp)
+            if status != SAVED or back != calib:
+                why = "read-back of %s failed (%s)" % (tmp, message)
+        if why is None:
+            os.rename(tmp, path)  # replaces path (POSIX; MicroPython FAT/littlefs)
+            if hasattr(os, "sync") and not hasattr(os, "fsync"):  # MicroPython: flush the block device
+                os.sync()
+            return None
     except Exception as e:  # noqa: BLE001 - OSError (flash full, no such dir), MemoryError
-        return "not saved: %r" % e
+        why = repr(e)
+    if _kind(tmp) == "file":
+        _remove(tmp)
+    return "not saved: " + why
+
+
+def _write(tmp, text):
+    f = open(tmp, "w")
+    try:
+        n = f.write(text)
+        f.flush()
+        if hasattr(os, "fsync") and hasattr(f, "fileno"):  # CPython
+            os.fsync(f.fileno())
+    finally:
+        f.close()
+    if n is not None and n != len(text):
+        return "short write to %s (%d of %d bytes)" % (tmp, n, len(text))
+    return None
 
 
 def factory(cfg):

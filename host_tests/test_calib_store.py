@@ -112,7 +112,7 @@ def test_partial_tmp_without_target_is_ignored(tmp_path):
         f.write(good[:-20])
     cfg = RobotConfig()
     status, msg = cs.load(cfg, path)
-    assert status == "missing" and "partial" in msg
+    assert status == "missing" and "calib.json.tmp is truncated: ignored" in msg
     assert cfg.calibration() == DEFAULTS
     assert not os.path.exists(path)
 
@@ -168,6 +168,98 @@ def test_out_of_range(tmp_path):
         assert status == "out of range", (key, msg)
         assert "servo" in msg
         assert cfg.calibration() == DEFAULTS
+
+
+def checksummed(calib):
+    payload = cs._payload_text(calib)
+    return ('{"format": 1, "crc32": %d, "calib": %s}\n' % (cs.crc32(payload), payload)).encode()
+
+
+def stance_breaking_calib():
+    """Valid values (centre inside its limits) whose limits exclude the standing femur angle."""
+    calib = RobotConfig().calibration()
+    c = calib["centres"][1]  # right front femur: not at its centre in the default stance
+    calib["limits_min"][1], calib["limits_max"][1] = c - 2, c + 2
+    assert RobotConfig().apply_calibration(calib) is None
+    return calib
+
+
+def test_checksummed_file_that_makes_the_stance_unreachable_falls_back(tmp_path):
+    cfg = custom_cfg()
+    path = str(tmp_path / "calib.json")
+    with open(path, "wb") as f:
+        f.write(checksummed(stance_breaking_calib()))
+    status, msg = cs.load(cfg, path)
+    assert status == "out of range"
+    assert "default stance unreachable for leg 0 (right front)" in msg
+    assert cfg.calibration() == custom_cfg().calibration()  # untouched
+    assert cs.stance_problem(cfg) is None
+
+
+def test_boot_with_a_stance_breaking_file_warns_and_stands_on_the_built_in_values(tmp_path):
+    from tools.sim.runner import Simulation, parse_script
+    with open(str(tmp_path / "calib.json"), "wb") as f:
+        f.write(checksummed(stance_breaking_calib()))
+    m = Simulation(parse_script("calib\n"), flash_dir=str(tmp_path)).run()
+    warnings = [n for n in m["notices"] if n.startswith("! warning:")]
+    assert len(warnings) == 1 and "default stance unreachable" in warnings[0], m["notices"]
+    assert "! standing" in m["notices"]
+    assert m["replies"][0] == "ok torque on, standing up"
+    calib = next(r for r in m["replies"] if r.startswith("ok id:centre"))
+    assert " 2:393-[" in calib  # servo 2 (right front femur): built-in centre and limits
+
+
+def test_failed_save_removes_its_temp_file_and_keeps_the_old_one(tmp_path, monkeypatch):
+    path = str(tmp_path / "calib.json")
+    assert cs.save(RobotConfig(), path) is None
+    before = open(path, "rb").read()
+
+    def fail(*a):
+        raise OSError(28, "No space left on device")
+
+    for name in ("rename", "fsync"):
+        with monkeypatch.context() as m:
+            m.setattr(cs.os, name, fail)
+            err = cs.save(custom_cfg(), path)
+        assert err.startswith("not saved: ") and "28" in err, err
+        assert sorted(os.listdir(str(tmp_path))) == ["calib.json"]
+        assert open(path, "rb").read() == before
+
+
+def test_a_stray_temp_directory_is_reported_as_what_it_is(tmp_path):
+    path = str(tmp_path / "calib.json")
+    os.mkdir(path + ".tmp")
+    cfg = RobotConfig()
+    status, msg = cs.load(cfg, path)
+    assert status == "missing"
+    assert msg.endswith("(%s.tmp is a directory, not a file: ignored)" % path), msg
+    err = cs.save(custom_cfg(), path)
+    assert err == "not saved: %s.tmp is a directory; remove it" % path
+    assert os.path.isdir(path + ".tmp") and not os.path.exists(path)
+    os.rmdir(path + ".tmp")
+    os.mkdir(path)
+    status, msg = cs.load(cfg, path)
+    assert status == "corrupt" and msg == "%s is a directory, not a file" % path
+    assert cfg.calibration() == DEFAULTS
+
+
+def test_format_takes_new_optional_fields(tmp_path, monkeypatch):
+    """A field appended to FIELDS (as the servo baud rate will be) is written and checked when
+    present; files without it stay valid."""
+    old = cs._file_text(RobotConfig().calibration())
+    monkeypatch.setattr(cs, "FIELDS", cs.FIELDS + (("servo_baud", 0, False),))
+    calib = RobotConfig().calibration()
+    assert cs._file_text(calib) == old
+    calib["servo_baud"] = 57600
+    text = cs._file_text(calib)
+    assert text.endswith(', "limits_max": %s, "servo_baud": 57600}}\n' % cs._value_text(calib["limits_max"]))
+    assert cs._check_calib(calib) is None
+    calib["servo_baud"] = 1.5
+    assert cs._check_calib(calib) == "servo_baud must be whole numbers"
+    path = str(tmp_path / "calib.json")
+    with open(path, "w") as f:
+        f.write(old)
+    assert cs.load(RobotConfig(), path)[0] == "saved"
 
 
 def test_failed_load_leaves_modified_cfg_untouched(tmp_path):
