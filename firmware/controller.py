@@ -5,6 +5,7 @@ from robot_config import LEG_NAMES
 from servo_out import ServoOut
 from trajectory import FootTrajectories
 from compat import ticks_us
+from math import ceil
 from tick import Ticker
 
 # Modes, as `status` reports them; only this module changes the mode.
@@ -21,6 +22,8 @@ MOVING = (WALK, POSE, STANDUP)
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
 STANDUP_SECONDS = 2.5     # a limp femur folds ~1.7 rad from the stance: 1.5 s at that speed
 COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
+QUICK_STOP_SPEED = 120.0   # cm/s: a quick stop (deadman) runs the gait at least this fast...
+QUICK_STOP_MAX = 24        # ...but at most this many gait steps per tick
 RATES = (25, 50, 100)
 _ZERO_POSE = (0.0,) * 6
 
@@ -29,8 +32,18 @@ class Refused(Exception):
     """A request the robot cannot take now; str() is the reason (nothing was changed)."""
 
 
-def _unreachable(bad):
-    return Refused("unreachable: leg %d (%s) %s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]]))
+def busy(what, cmd="stop"):
+    """The one wording of every busy refusal: "busy: walk; send 'stop' first"."""
+    return Refused("busy: %s; send '%s' first" % (what, cmd))
+
+
+def _unreachable(bad, also=""):
+    return Refused("unreachable: leg %d (%s) %s%s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]], also))
+
+
+def _toward0(v):
+    """v rounded toward zero to 0.1 (a reachable fraction stays reachable)."""
+    return int(v * 10) / 10
 
 
 class Controller(Ticker):
@@ -56,9 +69,11 @@ class Controller(Ticker):
         self.pose_move = gait.PoseMove(self.traj, self.home)
         self.step_home = gait.StepHome(self.traj, self.home)
         self.motion = None       # the sequencer driving the feet, or None
+        self._hurry = 1          # gait steps per tick (more during a quick stop)
         self.pending_walk = None  # walk queued behind a stop in progress
         self._walk_key = None     # the last validated walk and its foot points
         self._walk_points = None
+        self._bad_walk = (None, "")  # the last unreachable walk and why (keys repeat it)
         self.out = ServoOut(cfg, bus)
         self.units = self.out.units  # servo values, written by the IK (and by move_servo)
         self.speed = cfg.walk_speed
@@ -78,10 +93,12 @@ class Controller(Ticker):
     def _step(self):
         if not self.torque:
             return
-        motion = self.motion
-        if motion is not None and not motion.update():
-            self._motion_finished()
-        moved = self.traj.advance()
+        moved = 0
+        for _ in range(self._hurry):  # a quick stop runs several gait steps per tick
+            motion = self.motion
+            if motion is not None and not motion.update():
+                self._motion_finished()
+            moved |= self.traj.advance()
         if moved:
             pos, units, kin = self.traj.pos, self.units, self.kin
             for leg in range(4):
@@ -112,8 +129,9 @@ class Controller(Ticker):
             f = mon.fault()
             if f is not None:
                 self.health_fault = f
+                self.faults_reported += 1
                 self.stop()
-                self.notify("fault: servo %d %s; stopping, motion refused until it clears" % f)
+                self.notify("fault: %s; stopping, motion refused until it clears" % self.fault_text())
         elif mon.cleared() and not mon.restore_torque(self.bus.write_u16):
             self.notify("servo %d fault cleared" % self.health_fault[0])
             self.health_fault = None
@@ -128,10 +146,21 @@ class Controller(Ticker):
                 return leg, code
         return None
 
+    def fault_text(self):
+        """The active fault as words ("servo 3 overheating 72 C, clears at 65 C or cooler"), or None."""
+        f = self.health_fault
+        if f is not None:
+            live = self.health.fault() if self.health is not None else None
+            sid, why = live if live is not None and live[0] == f[0] else f
+            hint = self.health.clears(why) if self.health is not None else ""
+            return "servo %d %s%s" % (sid, why, ", " + hint if hint else "")
+        return self.fault if self.mode == HOLD else None
+
     def _halt(self):
         """Every foot stops where it is; no motion is running or queued."""
         self.traj.stop()
         self.motion = None
+        self._hurry = 1
         self.pending_walk = None
         self.continuous = False
 
@@ -147,10 +176,12 @@ class Controller(Ticker):
     def _motion_finished(self):
         m = self.motion
         self.motion = None
+        self._hurry = 1
         self.continuous = False
         self.mode = IDLE
         if m is self.gait:
-            self.notify("walk done: %d cycles" % m.cycles_done)
+            n = m.cycles_done
+            self.notify("walk done: %d cycle%s" % (n, "" if n == 1 else "s"))
             self._start_pending()
         elif m is self.step_home:
             self.pose_move.current = [0.0] * 6
@@ -173,24 +204,30 @@ class Controller(Ticker):
         if self.mode == MANUAL:
             raise Refused("servos moved by hand: send 'stand' first")
         if self.health_fault is not None:
-            raise Refused("servo %d %s: motion refused until it clears" % self.health_fault)
+            raise Refused("%s: motion refused until it clears" % self.fault_text())
 
     def walk(self, x, y, w, z, speed, cycles):
         """Validate and start (or re-aim) a walk; cycles 0 walks until stopped."""
         self._needs_stance()
         if self.mode == POSE or (self.mode == IDLE and self.pose_move.current != [0.0] * 6):
-            raise Refused("busy: the body is posed; send 'stand' first")
+            raise busy("posed", "stand")
         # A drive key repeats every 50 ms: the same walk is validated once, not 300 IK solves
         # per key (the key includes the kinematics' version, which calibration changes).
         key = (x, y, w, z, self.kin.version)
         same = key == self._walk_key
         if same:
             front, rear = self._walk_points
+        elif key == self._bad_walk[0]:
+            raise Refused(self._bad_walk[1])  # a new instance: a re-raised one grows its traceback
         else:
             front, rear = gait.walk_points(self.home, x, y, w)
             bad = gait.check_walk(self.kin, self.home, front, rear, z)
             if bad:
-                raise _unreachable(bad)
+                s = self._reach(x, y, w, z)
+                e = _unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
+                    _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
+                self._bad_walk = (key, str(e))
+                raise e
             self._walk_key, self._walk_points = key, (front, rear)
         continuous = cycles == 0
         if self.mode == WALK and not self.gait.stopping:
@@ -205,6 +242,18 @@ class Controller(Ticker):
             self.mode = WALK
         self.continuous = continuous
 
+    def _reach(self, x, y, w, z, steps=6):
+        """Largest fraction s (to 1/2^steps) for which walk s*x, s*y, s*w at lift z is reachable."""
+        lo, hi = 0.0, 1.0
+        for _ in range(steps):
+            s = (lo + hi) / 2
+            front, rear = gait.walk_points(self.home, s * x, s * y, s * w)
+            if gait.check_walk(self.kin, self.home, front, rear, z):
+                hi = s
+            else:
+                lo = s
+        return lo
+
     def _start_pending(self):
         if self.pending_walk is not None:
             front, rear, z, speed, cycles, continuous = self.pending_walk
@@ -218,12 +267,16 @@ class Controller(Ticker):
         """True while a walk without a cycle count runs and is not stopping (deadman territory)."""
         return self.continuous and self.motion is self.gait and not self.gait.stopping
 
-    def stop(self):
-        """Finish the step and set the feet down, or hold a pose where it is -> what it does."""
+    def stop(self, quick=False):
+        """Finish the step and set the feet down, or hold a pose where it is -> what it does.
+
+        quick (the deadman): the gait runs at QUICK_STOP_SPEED or faster until the feet are down."""
         self.pending_walk = None
         self.continuous = False
         if self.mode == WALK:
             self.gait.request_stop()
+            if quick:
+                self._hurry = max(1, min(QUICK_STOP_MAX, int(ceil(QUICK_STOP_SPEED / self.gait.speed))))
             return "stopping: finishing the step, feet down"
         if self.mode == POSE:
             move = self.pose_move
@@ -258,7 +311,7 @@ class Controller(Ticker):
         """Move the body to goal = (x, y, z, yaw, pitch, roll) with the feet planted."""
         self._needs_stance()
         if self.mode in (WALK, STANDUP):
-            raise Refused("busy: %s; send 'stop' first" % self.mode)
+            raise busy(self.mode)
         self._pose(goal, speed)
 
     def _pose(self, goal, speed):
@@ -287,7 +340,7 @@ class Controller(Ticker):
         if name not in self.gaits:
             raise Refused("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(self.gaits))))
         if self.mode == WALK:
-            raise Refused("busy: walking; send 'stop' first")
+            raise busy(self.mode)
         self.gait = self.gaits[name]
 
     def set_rate(self, hz):
@@ -301,7 +354,7 @@ class Controller(Ticker):
             raise Refused("rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
                 hz, need, bus, COMPUTE_BUDGET_US, period))
         if self.mode in MOVING:
-            raise Refused("busy: %s; send 'stop' first" % self.mode)
+            raise busy(self.mode)
         self.cfg.tick_hz = hz
         self.traj.period = self.cfg.period
         self.out.retime()

@@ -97,6 +97,14 @@ class HealthMonitor:
         self.max_temp = int(max_temperature)
         return None
 
+    def clears(self, reason):
+        """When a stopping reason goes away (its hysteresis), as words for the phone, or ""."""
+        if reason.startswith("overheating"):
+            return "clears at %d C or cooler" % (self.max_temp - TEMP_HYST_C)
+        if reason.startswith("battery low"):
+            return "clears at %s V" % _dv_text(self.min_dv + VOLT_HYST_DV)
+        return ""
+
     def index(self, sid):
         for n in range(len(self.ids)):
             if self.ids[n] == sid:

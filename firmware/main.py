@@ -56,7 +56,7 @@ def run():
 
     ctl.on_rate = arm
     wdt = machine.WDT(timeout=board.WDT_MS) if board.WDT_MS else None
-    send_line(phone.command("torque", ("on",)))
+    phone.boot()
     arm(cfg.tick_hz)
     rx = bytearray(64)
     rxv = memoryview(rx)

@@ -4,13 +4,15 @@ import calib_store
 from bt_cmd import ok, err
 from calibration import Calibration
 from compat import ticks_diff
-from controller import Refused
+from controller import Refused, busy, WALK
 
 KEY_STEP = 2.5             # cm per drive key step
 KEY_TURN = 8.0             # deg per drive key step
 KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
 KEY_MAX_SPEED = 60.0       # cm/s at key speed q
-FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 16)
+FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 20:
+                           # at most one event per byte, plus 3 for held key bytes)
+LINE_DEADMAN = 10          # deadman of a walk from a typed line, in units of `timeout`
 
 
 def _fmt(v):
@@ -27,10 +29,11 @@ class Phone:
     def __init__(self, ctl, send_line, calib_path=calib_store.DEFAULT_PATH):
         self.ctl = ctl
         self.send_line = send_line
-        self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 1)
+        self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 5)
         self.key_speed = 30.0
         self.timeout_ms = 1000
-        self.last_rx_ms = ctl.clock_ms()
+        self.last_intent_ms = ctl.clock_ms()  # the last valid command line or drive key
+        self.typed = False  # the walk under way was started or changed by a typed line
         self.errors = 0  # commands that raised (status adds the tick's errors)
         cal = Calibration(ctl, calib_path)
         # Every command the phone can send (bt_cmd.TABLE parses them) and its handler.
@@ -49,27 +52,33 @@ class Phone:
     def feed(self, data, now_ms):
         """Bytes from the Bluetooth UART."""
         if data:
-            self.last_rx_ms = now_ms
-            # A byte makes at most one event: slices shorter than the reader's event queue
-            # never overflow it, so a burst of short lines still gets one reply per line.
+            # Slices shorter than the reader's event queue never overflow it, so a burst of
+            # short lines still gets one reply per line.
             for i in range(0, len(data), FEED_SLICE):
                 self.reader.feed(data[i:i + FEED_SLICE], now_ms)
-                self._drain_events()
+                self._drain_events(now_ms)
 
     def poll(self, now_ms):
         """Main-loop housekeeping: pending drive keys and the deadman."""
         self.reader.poll(now_ms)
-        self._drain_events()
+        self._drain_events(now_ms)
         ctl = self.ctl
-        if self.timeout_ms and ctl.walking_on() and ticks_diff(now_ms, self.last_rx_ms) > self.timeout_ms:
-            ctl.stop()
-            ctl.notify("deadman: nothing received for %s s, stopping" % _fmt(self.timeout_ms / 1000))
+        window = self.deadman_ms()
+        if window and ctl.walking_on() and ticks_diff(now_ms, self.last_intent_ms) > window:
+            ctl.stop(quick=True)
+            ctl.notify("deadman: no command or drive key for %s s, stopping" % _fmt(window / 1000))
 
-    def _drain_events(self):
+    def deadman_ms(self):
+        """How long a continuous walk goes on without a command or key (0: no deadman)."""
+        return self.timeout_ms * (LINE_DEADMAN if self.typed else 1)
+
+    def _drain_events(self, now_ms):
         while True:
             ev = self.reader.next_event()
             if ev is None:
                 return
+            if ev[0] != "err":  # intent: only commands and keys keep a walk alive
+                self.last_intent_ms = now_ms
             try:
                 if ev[0] == "cmd":
                     self.send_line(self.command(ev[1], ev[2]))
@@ -80,6 +89,11 @@ class Phone:
             except Exception as e:  # noqa: BLE001 - a command must never kill the firmware
                 self.errors += 1
                 self.send_line(err("internal error: %s" % type(e).__name__))
+
+    def boot(self):
+        """Torque on at power-up, said as a notice: it answers no line."""
+        r = self.command("torque", ("on",))
+        self.ctl.notify(r[3:] if r.startswith("ok ") else "warning: " + r[4:])
 
     def command(self, name, args):
         """Run one parsed command -> its single reply line."""
@@ -99,6 +113,7 @@ class Phone:
         speed = a[4] if len(a) > 4 else self.ctl.speed
         cycles = int(a[5]) if len(a) > 5 else 0
         self.ctl.walk(x, y, w, z, speed, cycles)
+        self.typed = True
         return ok("walk x=%s y=%s w=%s z=%s speed=%s cycles=%s" % (
             _fmt(x), _fmt(y), _fmt(w), _fmt(z), _fmt(speed), cycles if cycles else "continuous"))
 
@@ -130,16 +145,20 @@ class Phone:
 
     def status(self, a):
         c = self.ctl
+        fault = c.fault_text()
         return ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
             c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
             c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
-            _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz))
+            _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
+            " | fault: " + fault if fault else ""))
 
     def estop(self, a):
         self.ctl.estop()
         return ok("frozen; send 'stand' to step back home or 'relax'")
 
     def relax(self, a):
+        if self.ctl.mode == WALK:  # limp mid-step would drop the robot: stop first
+            raise busy(WALK)
         self.ctl.relax()
         return ok("torque off")
 
@@ -149,6 +168,11 @@ class Phone:
         return ok(self.ctl.torque_on())
 
     def help(self, a):
+        if a and a[0] == "walk":
+            return ok(" | ".join(bt_cmd.help_text("walk")) + " | cycles 0: until stop or the deadman: "
+                      "%s s after a drive key, %s s after a typed walk (timeout s sets it); an "
+                      "unreachable walk's err says how far that way reaches" % (
+                          _fmt(self.timeout_ms / 1000), _fmt(self.timeout_ms * LINE_DEADMAN / 1000)))
         if a:
             return ok(" | ".join(bt_cmd.help_text(a[0])))
         return ok("commands: " + " ".join(c[0] for c in bt_cmd.TABLE) + " (help NAME for details)")
@@ -174,5 +198,6 @@ class Phone:
         try:
             self.ctl.walk(sx * KEY_STEP * k, sy * KEY_STEP * k, sw * KEY_TURN,
                           self.ctl.cfg.step_lift, self.key_speed, 0)
+            self.typed = False
         except Refused:
             pass  # keys get no reply: a refused key changes nothing

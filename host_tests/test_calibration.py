@@ -174,6 +174,24 @@ def test_a_servo_fault_stops_the_robot_and_refuses_motion_until_cleared(tmp_path
     assert rig.say("walk 2.5 0 0 3 30 1").startswith("ok walk")
 
 
+def test_an_overheating_servo_is_in_status_and_the_refusal_gives_the_live_temperature(tmp_path):
+    rig = Rig(tmp_path)
+    s = rig.servo(7)
+    s.t[43] = 75
+    rig.run(1.0)
+    assert "! fault: servo 7 overheating 75 C, clears at 65 C or cooler; stopping, motion refused until it clears" in rig.lines
+    status = rig.say("status")
+    assert " faults=1 " in status and status.endswith(" rate=25 | fault: servo 7 overheating 75 C, clears at 65 C or cooler")
+    s.t[43] = 68  # cooler, but not through the 5 C hysteresis yet
+    rig.run(1.0)
+    assert rig.say("walk 2.5 0 0") == ("err servo 7 overheating 68 C, clears at 65 C or cooler: motion refused"
+                                       " until it clears")
+    s.t[43] = 65
+    rig.run(1.0)
+    assert "! servo 7 fault cleared" in rig.lines
+    assert "fault:" not in rig.say("status")
+
+
 def test_teach_capture_save_end_to_end_in_the_simulator(tmp_path):
     """The runner: a miscalibrated robot is calibrated from the phone, the file survives a reboot."""
     from tools.sim.runner import Simulation, parse_script
@@ -197,10 +215,11 @@ def test_scripted_servo_faults_in_the_simulator():
     script = ("walk 2.5 0 0 3 30 0\n@wait 0.3\n@servo 7 voltage 10.2\n@wait 3\nwalk 2.5 0 0 3 30 1\n"
               "@servo 7 voltage 14.8\n@wait 1\nwalk 2.5 0 0 3 30 1\n@wait done\n")
     m = Simulation(parse_script(script)).run()
-    assert "! fault: servo 7 battery low 10.2 V (min 11.0); stopping, motion refused until it clears" in m["notices"]
-    assert "err servo 7 battery low 10.2 V (min 11.0): motion refused until it clears" in m["replies"]
+    assert ("! fault: servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V; stopping, motion refused"
+            " until it clears") in m["notices"]
+    assert "err servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V: motion refused until it clears" in m["replies"]
     assert "! servo 7 fault cleared" in m["notices"]
-    assert m["replies"][-2].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycles"
+    assert m["replies"][-2].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycle"
 
 
 def test_rate_is_refused_when_the_bus_cannot_carry_it(tmp_path):

@@ -143,7 +143,8 @@ def feet_home(ctl):
 
 # ---------------------------------------------------------------- errors reaching the phone
 
-UNREACHABLE = r"err unreachable: leg \d \((right|left) (front|rear)\) (out of reach \((too far|too close to the hip)\)|(coxa|femur|tibia) past its limit)"
+UNREACHABLE = (r"err unreachable: leg \d \((right|left) (front|rear)\) (out of reach \((too far|too close to the hip)\)|(coxa|femur|tibia) past its limit)"
+               r"(; this way it reaches x=\S+ y=\S+ w=\S+ at lift \S+)?")
 
 ERRORS = [
     ("dance", "err unknown command 'dance' (try help)"),
@@ -200,7 +201,25 @@ def test_unreachable_names_the_leg_and_reason(line):
 
 
 def test_unreachable_walk_6_6_0_text():
-    assert Robot().reply("walk 6 6 0") == "err unreachable: leg 1 (left front) out of reach (too far)"
+    assert Robot().reply("walk 6 6 0") == ("err unreachable: leg 1 (left front) out of reach (too far); "
+                                           "this way it reaches x=3.3 y=3.3 w=0 at lift 3")
+
+
+@pytest.mark.parametrize("line", ["walk 5.9 0 0", "walk 0 6 0", "walk 4 4 20", "walk 4 -4 10 5",
+                                  "walk -6 0 -30 6"])
+def test_an_unreachable_walk_says_how_far_that_way_reaches(line):
+    r = Robot()
+    reply = r.reply(line)
+    assert re.fullmatch(UNREACHABLE, reply) and "reaches" in reply, reply
+    got = dict(kv.split("=") for kv in reply.split("reaches ")[1].replace(" at lift ", " z=").split())
+    asked = [float(v) for v in line.split()[1:]]
+    x, y, w = (float(got[k]) for k in "xyw")
+    # the same direction, a bit shorter, and it walks
+    for a, g in zip(asked, (x, y, w)):
+        assert abs(g) <= abs(a) and (g == 0 or (g > 0) == (a > 0))
+    assert max(abs(g) / abs(a) for a, g in zip(asked, (x, y, w)) if a) > 0.5
+    assert r.reply(line) == reply  # asked again (a held key): the same refusal, remembered
+    assert r.reply("walk %g %g %g %s 30 1" % (x, y, w, got["z"])).startswith("ok walk")
 
 
 def test_busy_while_walking():
@@ -208,7 +227,10 @@ def test_busy_while_walking():
     assert r.reply("walk 2.5 0 0") == "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous"
     r.tick(5)
     assert r.reply("pose 0 0 0 10 0 0") == "err busy: walk; send 'stop' first"
-    assert r.reply("gait crawl") == "err busy: walking; send 'stop' first"
+    assert r.reply("gait crawl") == "err busy: walk; send 'stop' first"
+    assert r.reply("relax") == "err busy: walk; send 'stop' first"  # limp mid-step would drop it
+    assert r.reply("torque off") == "err busy: walk; send 'stop' first"
+    assert r.ctl.torque and r.bus.torque == [True]
     assert r.reply("rate 50") == "err busy: walk; send 'stop' first"
     assert r.ctl.mode == "walk" and r.ctl.gait.name == "dualpod" and r.cfg.tick_hz == 25
     assert r.reply("stop") == "ok stopping: finishing the step, feet down"
@@ -216,12 +238,32 @@ def test_busy_while_walking():
     assert r.reply("gait crawl") == "ok gait crawl"
     assert r.reply("pose 0 0 0 10 0 0") == "ok pose 0 0 0 10 0 0"
     r.tick(2)
-    assert r.reply("walk 1 0 0") == "err busy: the body is posed; send 'stand' first"
+    assert r.reply("walk 1 0 0") == "err busy: posed; send 'stand' first"
     assert r.settle()
-    assert r.reply("walk 1 0 0") == "err busy: the body is posed; send 'stand' first"
+    assert r.reply("walk 1 0 0") == "err busy: posed; send 'stand' first"
     assert r.reply("stand") == "ok default stance 0 0 0 0 0 0"
     assert r.settle() and feet_home(r.ctl)
     assert r.reply("walk 1 0 0 3 30 1") == "ok walk x=1 y=0 w=0 z=3 speed=30 cycles=1"
+
+
+def test_help_walk_states_the_deadman_rule():
+    r = Robot()
+    assert r.reply("help walk") == (
+        "ok walk x,y:-6..6 w:-30..30 [z:0..6] [speed:1..80] [cycles:0..1000] | cycles 0: until stop or "
+        "the deadman: 1 s after a drive key, 10 s after a typed walk (timeout s sets it); an "
+        "unreachable walk's err says how far that way reaches")
+    r.reply("timeout 2")
+    assert "2 s after a drive key, 20 s after a typed walk" in r.reply("help walk")
+
+
+def test_a_hold_fault_is_in_status_until_stand():
+    r = Robot()
+    r.ctl._freeze("leg 0 (right front): out of reach (too far)")
+    status = r.reply("status")
+    assert status.startswith("ok mode=hold ") and " faults=1 " in status
+    assert status.endswith(" rate=25 | fault: leg 0 (right front): out of reach (too far)")
+    r.reply("stand")
+    assert r.settle() and "fault" not in r.reply("status").split("faults=1")[1]
 
 
 def test_motion_needs_torque():
@@ -238,7 +280,7 @@ def test_motion_needs_torque():
     assert r.ctl.mode == "standup"
     r.tick(1)
     assert r.ctl.mode == "walk"
-    assert r.settle() and r.notices()[-1] == "! walk done: 1 cycles"
+    assert r.settle() and r.notices()[-1] == "! walk done: 1 cycle"
     assert r.reply("relax") == "ok torque off"
     assert r.bus.torque == [True, False] and r.ctl.mode == "relaxed"
     n = len(r.bus.frames)
@@ -324,7 +366,8 @@ def test_drive_keys_walk_and_stop_without_replies():
     assert r.ctl.gait.stopping
     assert r.settle() and r.ctl.mode == "idle" and feet_home(r.ctl)
     assert r.replies() == []
-    assert r.notices() == ["! walk done: %d cycles" % r.ctl.gait.cycles_done]
+    n = r.ctl.gait.cycles_done
+    assert r.notices() == ["! walk done: %d cycle%s" % (n, "" if n == 1 else "s")]
 
 
 def test_diagonal_and_turn_keys():
@@ -386,21 +429,26 @@ def test_direction_pin_high_around_every_uart_write():
 
 # ---------------------------------------------------------------- deadman
 
-def _deadman_walk(r, start):
+def _deadman_walk(r, start, limit_s=30):
     assert r.feed(start) in ([], ["ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous"])
     t0 = r.now
-    r.run_until(lambda: r.ctl.gait.stopping, 5)
+    r.run_until(lambda: r.ctl.gait.stopping, limit_s)
     return r.now - t0
 
 
-@pytest.mark.parametrize("start,gait", [(b"walk 2.5 0 0\r\n", "dualpod"), (b"F", "dualpod"),
-                                        (b"walk 2.5 0 0\r\n", "crawl"), (b"F", "trot")])
-def test_deadman_stops_a_continuous_walk_gracefully(start, gait):
+DEADMAN = "! deadman: no command or drive key for %s s, stopping"
+
+
+@pytest.mark.parametrize("start,gait,window", [
+    (b"walk 2.5 0 0\r\n", "dualpod", 10), (b"F", "dualpod", 1), (b"walk 2.5 0 0\r\n", "crawl", 10),
+    (b"F", "crawl", 1), (b"F", "trot", 1)])
+def test_deadman_stops_a_continuous_walk_gracefully(start, gait, window):
     r = Robot()
     assert r.reply("gait " + gait) == "ok gait " + gait
     dt = _deadman_walk(r, start)
-    assert 1000 < dt <= 1000 + 2 * r.period_ms
-    assert r.notices() == ["! deadman: nothing received for 1 s, stopping"]
+    # keys 1 s, a typed walk 10 s (a key letter that could start a command acts 50 ms late)
+    assert window * 1000 < dt <= window * 1000 + 50 + 2 * r.period_ms
+    assert r.notices() == [DEADMAN % window]
     assert r.ctl.mode == "walk"  # finishing the phase, not frozen
     assert r.settle(5)
     assert r.ctl.mode == "idle" and r.ctl.motion is None
@@ -412,29 +460,79 @@ def test_deadman_stops_a_continuous_walk_gracefully(start, gait):
 def test_deadman_timeout_setting():
     r = Robot()
     assert r.reply("timeout 2.5") == "ok timeout 2.5 s"
+    dt = _deadman_walk(r, b"F")
+    assert 2500 < dt <= 2500 + 50 + 2 * r.period_ms
+    assert r.notices() == [DEADMAN % 2.5]
+    assert r.settle(5) and r.reply("timeout 0.5") == "ok timeout 0.5 s"
     dt = _deadman_walk(r, b"walk 2.5 0 0\r\n")
-    assert 2500 < dt <= 2500 + 2 * r.period_ms
-    assert r.notices() == ["! deadman: nothing received for 2.5 s, stopping"]
+    assert 5000 < dt <= 5000 + 2 * r.period_ms
+    assert r.notices()[-1] == DEADMAN % 5
 
 
 def test_deadman_off_with_timeout_0():
     r = Robot()
     assert r.reply("timeout 0") == "ok timeout 0 s (deadman off)"
     r.reply("walk 2.5 0 0")
-    r.seconds(10)
+    r.seconds(15)
     assert r.ctl.mode == "walk" and not r.ctl.gait.stopping and r.ctl.gait.cycles_done >= 5
     assert r.notices() == []
 
 
-def test_deadman_fed_by_any_bytes():
+def test_deadman_listens_to_keys_and_commands_not_to_noise():
     r = Robot()
     r.feed(b"F")
-    for _ in range(10):  # the RC app repeats the key every 0.5 s while held
+    for _ in range(10):  # the RC app repeats the held key: each repeat counts
         r.seconds(0.5)
         r.feed(b"F")
     assert r.ctl.mode == "walk" and not r.ctl.gait.stopping and r.notices() == []
-    r.seconds(1.2)
-    assert r.ctl.gait.stopping and r.notices()[0].startswith("! deadman")
+    t_key = r.now
+    # light and horn bytes, gamepad frames and lines that get an err are not intent
+    noise = [b"W", b"w", b"V", b"v", b"X", b"*", b"\xff\x01\x01\x01\x02\x00\x04\x00", b"dance\r\n"]
+    for i in range(16):
+        r.tick(2)
+        r.feed(noise[i % len(noise)])
+        if r.ctl.gait.stopping:
+            break
+    assert r.ctl.gait.stopping and r.notices() == [DEADMAN % 1]
+    assert 1000 < r.now - t_key <= 1000 + 3 * r.period_ms
+
+
+def test_typed_commands_keep_a_typed_walk_going_and_silence_stops_it():
+    r = Robot()
+    assert r.reply("walk 2.5 0 0").endswith("cycles=continuous")
+    for _ in range(3):  # anything typed counts, e.g. status every 8 s
+        r.seconds(8)
+        assert r.reply("status").startswith("ok mode=walk ")
+    assert r.notices() == []
+    r.seconds(9.9)
+    assert not r.ctl.gait.stopping
+    r.seconds(0.2)
+    assert r.ctl.gait.stopping and r.notices() == [DEADMAN % 10]
+    # a drive key takes the walk over: its own 1 s deadman from then on
+    assert r.settle(5)
+    r.reply("walk 2.5 0 0")
+    r.seconds(2)
+    r.feed(b"F")
+    r.seconds(1.1)
+    assert r.ctl.gait.stopping and r.notices()[-1] == DEADMAN % 1
+
+
+@pytest.mark.parametrize("gait", ["dualpod", "crawl", "trot"])
+@pytest.mark.parametrize("speed", [2, 10, 30, 80])
+def test_the_stop_after_a_deadman_finishes_within_0_6_s(gait, speed):
+    r = Robot()
+    assert r.reply("gait " + gait) == "ok gait " + gait
+    assert r.reply("timeout 0.1") == "ok timeout 0.1 s"
+    for delay in (0, 7, 13):  # the deadman at different points of the phase
+        r.feed(b"walk 2.5 0 8 3 %d\r\n" % speed)
+        r.tick(delay)
+        r.feed(b"status\r\n")
+        assert r.run_until(lambda: r.ctl.gait.stopping, 5)
+        t0 = r.now
+        assert r.settle(5)
+        assert r.now - t0 <= 600, (delay, r.now - t0)
+        assert feet_home(r.ctl) and r.ctl.mode == "idle"
+    assert_in_limits(r.bus.frames)
 
 
 def test_bounded_walk_and_pose_ignore_silence():
@@ -540,7 +638,7 @@ def test_tick_exception_holds_reports_once_and_stand_recovers():
     assert r.settle(30) and r.ctl.mode == "idle" and feet_home(r.ctl)
     assert r.notices()[-1] == "! stance reached"
     assert r.reply("walk 2.5 0 0 3 30 1").startswith("ok walk")
-    assert r.settle(30) and r.notices()[-1] == "! walk done: 1 cycles"
+    assert r.settle(30) and r.notices()[-1] == "! walk done: 1 cycle"
     assert_in_limits(bus.frames)
     # a new fault after recovery is reported again
     bus.on_send = broken

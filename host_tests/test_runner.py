@@ -44,7 +44,6 @@ walk nan 0 0
 
 STATUS_RE = r"ok mode=idle gait=dualpod ticks=\d+ overruns=0 worst_tick_us=\d+ bus_us=11806 errors=0 faults=0 frames=\d+ cycles=\d+ speed=30 timeout=1 rate=25"
 SESSION_REPLIES = [
-    "ok torque on, standing up",              # main.py at boot
     STATUS_RE,
     "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=4",
     "err unknown command 'dance' (try help)",
@@ -54,7 +53,7 @@ SESSION_REPLIES = [
     "err x must be -6..6 cm",
     "ok pose 0 0 0 10 0 0",
     "err 'abc' is not a number",
-    "err busy: the body is posed; send 'stand' first",
+    "err busy: posed; send 'stand' first",
     "ok default stance 0 0 0 0 0 0",
     "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous",
     "ok stopping: finishing the step, feet down",
@@ -110,7 +109,7 @@ def check_sync_frame(pkt):
 def test_session_replies_one_per_line(session):
     sim, m = session
     sent_lines = sum(1 for a in parse_script(SESSION) if a[0] == "send")
-    assert len(m["replies"]) == sent_lines + 2  # + boot torque reply + closing status
+    assert len(m["replies"]) == sent_lines + 1  # + the runner's closing status
     assert len(m["replies"]) == len(SESSION_REPLIES)
     for got, want in zip(m["replies"], SESSION_REPLIES):
         if want is STATUS_RE:
@@ -118,8 +117,8 @@ def test_session_replies_one_per_line(session):
         else:
             assert got == want
     assert motion_notices(m) == [
-        "! standing", "! walk done: 4 cycles", "! walk done: 2 cycles", "! walk done: 4 cycles",
-        "! pose reached", "! pose reached", "! walk done: 1 cycles"]
+        "! torque on, standing up", "! standing", "! walk done: 4 cycles", "! walk done: 2 cycles", "! walk done: 4 cycles",
+        "! pose reached", "! pose reached", "! walk done: 1 cycle"]
     assert m["cycles"] == 11
 
 
@@ -164,9 +163,10 @@ def test_walk_distance():
 
 def test_walk_distance_unchanged_by_bad_lines_meanwhile():
     sim, m = run("walk 2.5 0 0 3 30 4\ndance\nwalk 9 0 0\n@raw 80ff0d0a\nwalk 6 6 0\n@wait 8\n")
-    assert m["replies"][2:6] == ["err unknown command 'dance' (try help)", "err x must be -6..6 cm",
+    assert m["replies"][1:5] == ["err unknown command 'dance' (try help)", "err x must be -6..6 cm",
                                  "err non-text input ignored (send text lines or drive keys)",
-                                 "err unreachable: leg 1 (left front) out of reach (too far)"]
+                                 "err unreachable: leg 1 (left front) out of reach (too far); "
+                                 "this way it reaches x=3.3 y=3.3 w=0 at lift 3"]
     assert m["distance_m"] == pytest.approx(0.40, rel=0.01)
     assert m["cycles"] == 4
 
@@ -187,10 +187,11 @@ def test_pose_yaw():
 
 def test_drive_keys_and_deadman_through_main():
     sim, m = run("@key F\n@wait 3\n")
-    assert m["replies"][1:] != [] and all(r.startswith("ok mode=") for r in m["replies"][1:])
+    assert m["replies"] != [] and all(r.startswith("ok mode=") for r in m["replies"])
     notices = motion_notices(m)
-    assert notices[1] == "! deadman: nothing received for 1 s, stopping"
-    assert notices[2].startswith("! walk done: ")
+    assert notices[:2] == ["! torque on, standing up", "! standing"]
+    assert notices[2] == "! deadman: no command or drive key for 1 s, stopping"
+    assert notices[3].startswith("! walk done: ")
     assert m["distance_m"] > 0.05
     assert sim.status["mode"] == "idle"
 
