@@ -72,7 +72,9 @@ def _path_pixels(img):
 def test_view_under_xvfb(xvfb, tmp_path):
     script = tmp_path / "walk.txt"
     script.write_text("walk 2.5 0 0 3 30 2\n@wait done\n")
-    env = dict(os.environ, DISPLAY=xvfb)
+    # Mesa's software renderer on one thread: the viewer redraws as fast as it can, and on a
+    # shared machine one core for it is plenty
+    env = dict(os.environ, DISPLAY=xvfb, LP_NUM_THREADS="1")
     env.pop("WAYLAND_DISPLAY", None)
     t0 = time.monotonic()
     proc = subprocess.Popen(SIM + ["--view", "--commands", str(script), "--seconds", "8"], cwd=ROOT,
