@@ -31,11 +31,11 @@ def _dv_text(dv):
 
 
 def bus_reader(bus):
-    """read(sid, addr, count) -> (code, params, error) over an rx28.Bus (uses Bus._read/params).
+    """read(sid, addr, count) -> (code, params, error) over an rx28_bus.Bus.
 
     params is the bus's own buffer (valid until the next bus call), None when nothing was read."""
     def read(sid, addr, count):
-        c = bus._read(sid, addr, count)
+        c = bus.read(sid, addr, count)
         if c == rx28.OK or c == rx28.SERVO_ERROR:
             return c, bus.params, bus.last_error
         return c, None, 0
@@ -62,7 +62,7 @@ class HealthMonitor:
     """Health of the 12 servos from one short READ per call of poll_one(); pure logic, bus injected.
 
     bus: a callable read(sid, addr, count) -> (code, bytes-like or None, error byte) with rx28
-    result codes, or an rx28.Bus (adapted by bus_reader). Values are None until a servo answers.
+    result codes, or an rx28_bus.Bus (adapted by bus_reader). Values are None until a servo answers.
     """
 
     def __init__(self, cfg, bus, min_voltage=11.0, max_temperature=70, shutdown_mask=SHUTDOWN_DEFAULT):
@@ -227,7 +227,7 @@ class HealthMonitor:
     def restore_torque(self, write_u16):
         """Once cleared(): write torque limit 1023 to each shut-down servo -> ids still pending.
 
-        write_u16(sid, addr, value) -> (code, error) as rx28.Bus.write_u16; nothing is written
+        write_u16(sid, addr, value) -> (code, error) as rx28_bus.Bus.write_u16; nothing is written
         while a stopping cause remains."""
         if not self.cleared():
             return self.needs_torque_restore()

@@ -6,7 +6,7 @@ import micropython
 import board
 import calib_store
 import health
-import rx28
+import rx28_bus
 from compat import ticks_ms, ticks_diff, sleep_ms
 from controller import Controller, HOLD, WALK, POSE
 from phone import Phone
@@ -24,7 +24,7 @@ def run():
     buzzer = machine.Pin(board.BUZZER, machine.Pin.OUT, value=0)
     de = machine.Pin(board.SERVO_DIR_PIN, machine.Pin.OUT, value=0)
     servo_uart = machine.UART(board.SERVO_UART, board.SERVO_BAUD, timeout=0, rxbuf=256)
-    bus = rx28.Bus(servo_uart, de, board.SERVO_BAUD, flush_before_release=board.SERVO_FLUSH)
+    bus = rx28_bus.Bus(servo_uart, de, board.SERVO_BAUD, flush_before_release=board.SERVO_FLUSH)
     bt = machine.UART(board.BT_UART, board.BT_BAUD, timeout=0, rxbuf=256)
     beep_until = [0]
 

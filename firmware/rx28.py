@@ -1,5 +1,7 @@
-"""Dynamixel Protocol 1.0 for RX-28 servos: frame builders, status parser and a half-duplex Bus."""
-from compat import const, ticks_us, ticks_diff
+"""Dynamixel Protocol 1.0 for RX-28 servos, pure: frame builders into given buffers, the status parser.
+
+The transport (UART + MAX485 direction pin) is rx28_bus.Bus."""
+from compat import const
 
 # Instructions
 PING = const(0x01)
@@ -14,26 +16,14 @@ BROADCAST_ID = const(0xFE)
 MAX_ID = const(0xFD)  # highest id a servo can have (0xFE is broadcast)
 MAX_PACKET = const(143)  # common safe limit for one packet, header and checksum included
 
-# RX-28 control table (EEPROM 0..23, RAM 24..49)
+# RX-28 control table addresses in use (EEPROM 0..23, RAM 24..49; the rest: the RX-28 manual)
 MODEL_NUMBER = const(0)
 ID = const(3)
 BAUD = const(4)
 RETURN_DELAY = const(5)
-CW_LIMIT = const(6)
-CCW_LIMIT = const(8)
-TEMPERATURE_LIMIT = const(11)
 MIN_VOLTAGE = const(12)
-MAX_VOLTAGE = const(13)
-MAX_TORQUE = const(14)
-STATUS_RETURN_LEVEL = const(16)
-ALARM_LED = const(17)
-ALARM_SHUTDOWN = const(18)
 TORQUE_ENABLE = const(24)
 LED = const(25)
-CW_COMPLIANCE_MARGIN = const(26)
-CCW_COMPLIANCE_MARGIN = const(27)
-CW_COMPLIANCE_SLOPE = const(28)
-CCW_COMPLIANCE_SLOPE = const(29)
 GOAL_POSITION = const(30)
 MOVING_SPEED = const(32)
 TORQUE_LIMIT = const(34)
@@ -42,7 +32,6 @@ PRESENT_SPEED = const(38)
 PRESENT_LOAD = const(40)
 PRESENT_VOLTAGE = const(42)
 PRESENT_TEMPERATURE = const(43)
-REGISTERED = const(44)
 MOVING = const(46)
 LOCK = const(47)
 PUNCH = const(48)
@@ -77,9 +66,7 @@ REPLY_MARGIN_US = const(2000)  # servo processing and UART/scheduling slack on t
 _TRUNC = const(1)
 _BAD = const(2)
 _OTHER = const(4)
-_NO_REPLY = (OK, 0, 0)
 _TIMEOUT_RESULT = (TIMEOUT, 0, 0)
-_BAD_ARG_RESULT = (BAD_ARG, 0, 0)
 
 
 def error_names(err):
@@ -96,7 +83,7 @@ def load_signed(raw):
 
 
 def baud_bps(value):
-    if not _in(value, 0, 254):
+    if not in_range(value, 0, 254):
         return 0
     return 2000000 / (value + 1)
 
@@ -127,9 +114,8 @@ def reply_timeout_us(nparams, baud, return_delay_us):
     return wire_us(6 + nparams, baud) + return_delay_us + REPLY_MARGIN_US
 
 
-# ---- frame builders: fill buf in place, return the frame length (0 = refused) ----
-
-def _in(v, lo, hi):
+def in_range(v, lo, hi):
+    """v is an int within lo..hi."""
     return isinstance(v, int) and lo <= v <= hi
 
 
@@ -142,20 +128,22 @@ def _length(seq):
 
 def _bytes_ok(data, n):
     for i in range(n):
-        if not _in(data[i], 0, 255):
+        if not in_range(data[i], 0, 255):
             return False
     return True
 
 
 def _ids_ok(ids, n):
     for i in range(n):
-        if not _in(ids[i], 0, MAX_ID):
+        if not in_range(ids[i], 0, MAX_ID):
             return False
         for j in range(i):
             if ids[j] == ids[i]:
                 return False
     return True
 
+
+# ---- frame builders: fill buf in place, return the frame length (0 = refused) ----
 
 def checksum(buf, start, end):
     s = 0
@@ -178,13 +166,13 @@ def _finish(buf, sid, inst, nparams):
 
 def build_ping(buf, sid):
     # never broadcast a PING: every servo answers at once and the replies collide
-    if not _in(sid, 0, MAX_ID) or len(buf) < 6:
+    if not in_range(sid, 0, MAX_ID) or len(buf) < 6:
         return 0
     return _finish(buf, sid, PING, 0)
 
 
 def build_read(buf, sid, addr, count):
-    if not (_in(sid, 0, MAX_ID) and _in(addr, 0, 255) and _in(count, 1, MAX_PACKET - 6)):
+    if not (in_range(sid, 0, MAX_ID) and in_range(addr, 0, 255) and in_range(count, 1, MAX_PACKET - 6)):
         return 0
     if len(buf) < 8:
         return 0
@@ -193,42 +181,21 @@ def build_read(buf, sid, addr, count):
     return _finish(buf, sid, READ, 2)
 
 
-def _build_write(buf, sid, inst, addr, data):
+def build_write(buf, sid, addr, data):
     n = _length(data)
-    if not (_in(sid, 0, BROADCAST_ID) and _in(addr, 0, 255)) or n < 1:
+    if not (in_range(sid, 0, BROADCAST_ID) and in_range(addr, 0, 255)) or n < 1:
         return 0
     if n + 7 > MAX_PACKET or len(buf) < n + 7 or not _bytes_ok(data, n):
         return 0
     buf[5] = addr
     for i in range(n):
         buf[6 + i] = data[i]
-    return _finish(buf, sid, inst, n + 1)
-
-
-def build_write(buf, sid, addr, data):
-    return _build_write(buf, sid, WRITE, addr, data)
-
-
-def build_reg_write(buf, sid, addr, data):
-    return _build_write(buf, sid, REG_WRITE, addr, data)
-
-
-def build_action(buf, sid=BROADCAST_ID):
-    if not _in(sid, 0, BROADCAST_ID) or len(buf) < 6:
-        return 0
-    return _finish(buf, sid, ACTION, 0)
-
-
-def build_reset(buf, sid):
-    # a broadcast factory reset would give all twelve servos id 1: refused
-    if not _in(sid, 0, MAX_ID) or len(buf) < 6:
-        return 0
-    return _finish(buf, sid, RESET, 0)
+    return _finish(buf, sid, WRITE, n + 1)
 
 
 def build_sync_write(buf, addr, data_len, ids, data):
     count = _length(ids)
-    if not (_in(addr, 0, 255) and _in(data_len, 1, 255)) or count < 1:
+    if not (in_range(addr, 0, 255) and in_range(data_len, 1, 255)) or count < 1:
         return 0
     total = sync_write_len(count, data_len)
     if total > MAX_PACKET or len(buf) < total or _length(data) != count * data_len:
@@ -261,8 +228,8 @@ class SyncPositionFrame:
         self._unset = (1 << n) - 1  # servos never set: their zeros must not reach the bus
 
     def set(self, index, position, speed):
-        if not (_in(index, 0, self.count - 1) and _in(position, 0, POSITION_MAX)
-                and _in(speed, 0, SPEED_MAX)):
+        if not (in_range(index, 0, self.count - 1) and in_range(position, 0, POSITION_MAX)
+                and in_range(speed, 0, SPEED_MAX)):
             return False
         b = self.buf
         o = 8 + 5 * index
@@ -285,7 +252,7 @@ class SyncPositionFrame:
         return self.buf
 
     def position(self, index):
-        if not _in(index, 0, self.count - 1):
+        if not in_range(index, 0, self.count - 1):
             return -1
         o = 8 + 5 * index
         return self.buf[o] | (self.buf[o + 1] << 8)
@@ -349,216 +316,3 @@ def parse_status(data, n, expected_id, params_out, start=0):
     if seen & _OTHER and not seen & _BAD:
         return (WRONG_ID, 0, 0)
     return (CORRUPT, 0, 0)
-
-
-# ---- the bus: UART + MAX485 direction pin ----
-
-class Bus:
-    """Half-duplex RS-485 servo bus; the UART and the direction pin are injected."""
-
-    def __init__(self, uart, de_pin, baud=57600, return_delay_us=500, flush_before_release=False):
-        self.uart = uart
-        self.de = de_pin
-        self.baud = baud
-        self.return_delay_us = return_delay_us
-        self.flush_before_release = flush_before_release
-        self.tx = bytearray(MAX_PACKET)
-        self.rx = bytearray(2 * MAX_PACKET)  # room for our own echo plus the longest reply
-        self._rxmv = memoryview(self.rx)
-        self.params = bytearray(MAX_PACKET)
-        self._b1 = bytearray(1)
-        self._b2 = bytearray(2)
-        self.rx_len = 0  # bytes received by the last transact, the reply starting at rx_start
-        self.rx_start = 0
-        self.last_error = 0  # error byte of the last reply
-        self.frames_sent = 0
-        self.timeouts = 0
-        self.corrupt = 0
-        self.wrong_ids = 0
-        self.echoes = 0
-        de_pin.value(0)
-
-    def send(self, frame, n=-1):
-        """Transmit frame[:n] (all of it by default) with the driver enabled; returns n."""
-        if frame is None:
-            return 0
-        if n < 0:
-            n = len(frame)
-        if n == 0 or n > len(frame):
-            return 0
-        self.de.value(1)
-        try:
-            # a whole frame (the hot path) goes out as is: no slice, no allocation
-            self.uart.write(frame if n == len(frame) else memoryview(frame)[:n])
-            if self.flush_before_release:
-                self.uart.flush()
-        finally:
-            self.de.value(0)  # a stuck driver would silence the whole bus
-        self.frames_sent += 1
-        return n
-
-    def write_sync(self, frame):
-        """Send a SyncPositionFrame (0 if it is not complete yet)."""
-        return self.send(frame.seal())
-
-    def drain(self):
-        u = self.uart
-        while u.any():
-            if not u.readinto(self.rx):
-                break
-
-    def transact(self, frame, n, expected_id, nparams):
-        """Send, then wait for expected_id's status with nparams params -> (code, error, nparams)."""
-        if expected_id == BROADCAST_ID or (n > 2 and frame[2] == BROADCAST_ID):
-            return _NO_REPLY if self.send(frame, n) else _BAD_ARG_RESULT
-        self.drain()
-        if not self.send(frame, n):
-            return _BAD_ARG_RESULT
-        res = self._receive(frame, n, expected_id, nparams)
-        c = res[0]
-        if c == OK or c == SERVO_ERROR:
-            self.last_error = res[1]
-        elif c == TIMEOUT:
-            self.timeouts += 1
-        elif c == WRONG_ID:
-            self.wrong_ids += 1
-        else:
-            self.corrupt += 1
-        return res
-
-    def _receive(self, frame, n, sid, nparams):
-        u = self.uart
-        rx = self.rx
-        got = 0
-        skip = 0
-        echo = True  # the bytes so far may still be our own frame coming back
-        res = _TIMEOUT_RESULT
-        limit = reply_timeout_us(nparams, self.baud, self.return_delay_us)
-        t0 = ticks_us()
-        while ticks_diff(ticks_us(), t0) < limit and got < len(rx):
-            k = u.any()
-            if not k:
-                continue
-            if k > len(rx) - got:
-                k = len(rx) - got
-            r = u.readinto(self._rxmv[got:got + k])
-            if not r:
-                continue
-            got += r
-            if echo:
-                e = 0  # a glitch byte from the driver switching may precede the echo
-                while e < got and rx[e] != 0xFF:
-                    e += 1
-                m = got - e if got - e < n else n
-                i = 0
-                while i < m and rx[e + i] == frame[i]:
-                    i += 1
-                if i < m:
-                    echo = False
-                elif m == n:
-                    echo = False
-                    skip = e + n
-                    self.echoes += 1
-                else:
-                    continue
-            res = parse_status(rx, got, sid, self.params, skip)
-            if res[0] == OK or res[0] == SERVO_ERROR:
-                if res[2] != nparams:
-                    res = (CORRUPT, res[1], res[2])
-                break
-        self.rx_len = got
-        self.rx_start = skip
-        if echo and got:  # only a fragment of our own frame came back
-            res = parse_status(rx, got, sid, None)
-        return res
-
-    # ---- helpers: (code, value) for reads (value -1 when nothing was read), (code, error) for writes
-
-    def _read(self, sid, addr, count):
-        n = build_read(self.tx, sid, addr, count)
-        if not n:
-            return BAD_ARG
-        return self.transact(self.tx, n, sid, count)[0]
-
-    def read_u8(self, sid, addr):
-        c = self._read(sid, addr, 1)
-        return c, (self.params[0] if c == OK or c == SERVO_ERROR else -1)
-
-    def read_u16(self, sid, addr):
-        c = self._read(sid, addr, 2)
-        p = self.params
-        return c, (p[0] | (p[1] << 8) if c == OK or c == SERVO_ERROR else -1)
-
-    def _write(self, sid, addr, data):
-        n = build_write(self.tx, sid, addr, data)
-        if not n:
-            return BAD_ARG, 0
-        r = self.transact(self.tx, n, sid, 0)
-        return r[0], r[1]
-
-    def write_u8(self, sid, addr, value):
-        if not _in(value, 0, 255):
-            return BAD_ARG, 0
-        self._b1[0] = value
-        return self._write(sid, addr, self._b1)
-
-    def write_u16(self, sid, addr, value):
-        if not _in(value, 0, 0xFFFF):
-            return BAD_ARG, 0
-        self._b2[0] = value & 0xFF
-        self._b2[1] = value >> 8
-        return self._write(sid, addr, self._b2)
-
-    def torque_all(self, on):
-        return self.write_u8(BROADCAST_ID, TORQUE_ENABLE, 1 if on else 0)
-
-    def ping(self, sid):
-        """PING, then READ the model number -> (code, model)."""
-        n = build_ping(self.tx, sid)
-        if not n:
-            return BAD_ARG, -1
-        c = self.transact(self.tx, n, sid, 0)[0]
-        if c != OK and c != SERVO_ERROR:
-            return c, -1
-        return self.read_u16(sid, MODEL_NUMBER)
-
-    def scan(self, first=1, last=12):
-        found = []
-        for sid in range(max(first, 0), min(last, MAX_ID) + 1):
-            c, model = self.ping(sid)
-            if c == OK or c == SERVO_ERROR:
-                found.append((sid, model))
-        return found
-
-    def read_position(self, sid):
-        return self.read_u16(sid, PRESENT_POSITION)
-
-    def read_voltage(self, sid):
-        return self.read_u8(sid, PRESENT_VOLTAGE)
-
-    def read_temperature(self, sid):
-        return self.read_u8(sid, PRESENT_TEMPERATURE)
-
-    def read_load(self, sid):
-        return self.read_u16(sid, PRESENT_LOAD)
-
-    def read_moving(self, sid):
-        return self.read_u8(sid, MOVING)
-
-    def set_id(self, sid, new_id):
-        # never by broadcast: every servo on the bus would take the same id
-        if not (_in(sid, 0, MAX_ID) and _in(new_id, 0, MAX_ID)):
-            return BAD_ARG, 0
-        c, err = self.write_u8(sid, ID, new_id)
-        if c == WRONG_ID:  # the status may already carry the new id
-            r = parse_status(self.rx, self.rx_len, new_id, None, self.rx_start)
-            if r[0] == OK or r[0] == SERVO_ERROR:
-                self.wrong_ids -= 1
-                c, err = r[0], r[1]
-        return c, err
-
-    def set_baud_register(self, sid, value):
-        """Change the servo's baud (register 4); reconfigure the UART and self.baud afterwards."""
-        if not _in(value, 0, 254):
-            return BAD_ARG, 0
-        return self.write_u8(sid, BAUD, value)

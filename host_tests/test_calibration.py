@@ -9,12 +9,13 @@ import health
 import machine
 import phone
 import rx28
+import rx28_bus
 from robot_config import RobotConfig
 from tools.sim.servos import ServoBus
 
 
 class Rig:
-    """Controller + real rx28.Bus on the stub UART, answered by the simulated servo bus."""
+    """Controller + real rx28_bus.Bus on the stub UART, answered by the simulated servo bus."""
 
     def __init__(self, tmp_path, zero_error=0, seed=1, with_health=True):
         machine.reset_stub()
@@ -22,7 +23,7 @@ class Rig:
         self.servos = ServoBus(self.cfg.servo_ids, self.cfg.centres, zero_error, seed)
         uart = machine.UART(6, 57600)
         uart.peer = self.servos.receive
-        self.bus = rx28.Bus(uart, machine.Pin("PC8", machine.Pin.OUT), 57600)
+        self.bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT), 57600)
         self.ms = 0
         self.lines = []
         mon = health.HealthMonitor(self.cfg, self.bus) if with_health else None

@@ -11,7 +11,7 @@ import bt_cmd
 import controller
 import machine
 import phone
-import rx28
+import rx28_bus
 from robot_config import RobotConfig
 
 LIMITS_MIN = RobotConfig().limits_min
@@ -407,7 +407,7 @@ def test_direction_pin_high_around_every_uart_write():
     machine.reset_stub()
     uart = machine.UART(6, 57600)
     de = machine.Pin("PC8", machine.Pin.OUT)
-    bus = rx28.Bus(uart, de, 57600)
+    bus = rx28_bus.Bus(uart, de, 57600)
     r = Robot(bus=bus)
     r.reply("walk 2.5 0 0 3 30 1")
     assert r.settle()

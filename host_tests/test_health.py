@@ -3,6 +3,7 @@ import pytest
 from hypothesis import given, strategies as st
 
 import rx28
+import rx28_bus
 from health import HealthMonitor, bus_reader, scan
 from robot_config import RobotConfig
 from tools import mpvm
@@ -308,7 +309,7 @@ class _Pin:
 
 
 def test_bus_reader_over_rx28_bus():
-    bus = rx28.Bus(_Uart(), _Pin())
+    bus = rx28_bus.Bus(_Uart(), _Pin())
     mon = HealthMonitor(RobotConfig(), bus)  # adapted by bus_reader
     code, data, err = bus_reader(bus)(3, 40, 4)
     assert code == rx28.SERVO_ERROR and bytes(data[:4]) == bytes([120, 0, 148, 35]) and err == 0x20

@@ -1,8 +1,11 @@
-"""rx28.Bus with the stub machine: direction pin timing, broadcasts, helpers against fake servos."""
+"""rx28_bus.Bus with the stub machine: direction pin timing, broadcasts, helpers against fake servos."""
 import pytest
 
+import dxl_extra
 import machine
 import rx28
+import rx28_bus
+from health import scan
 
 DE = "PC8"
 
@@ -80,7 +83,7 @@ def make_bus(peer=None, uart_cls=CountingUART, **kw):
     machine.reset_stub()
     uart = uart_cls(6, 57600)
     uart.peer = peer
-    bus = rx28.Bus(uart, machine.Pin(DE, machine.Pin.OUT, value=0), **kw)
+    bus = rx28_bus.Bus(uart, machine.Pin(DE, machine.Pin.OUT, value=0), **kw)
     del machine.EVENTS[:]
     return bus, uart
 
@@ -148,9 +151,9 @@ def test_broadcast_frames_never_wait():
     frame = rx28.SyncPositionFrame([1, 2, 3])
     for i in range(3):
         frame.set(i, 500 + i, 0)
-    assert bus.write_sync(frame) == frame.length
+    assert bus.send(frame.seal()) == frame.length
     buf = bytearray(8)
-    assert bus.transact(buf, rx28.build_action(buf), rx28.BROADCAST_ID, 0) == (rx28.OK, 0, 0)
+    assert bus.transact(buf, dxl_extra.build_action(buf), rx28.BROADCAST_ID, 0) == (rx28.OK, 0, 0)
     assert reads(machine.EVENTS) == []
     assert bus.frames_sent == 4
     assert all(t[24] == 1 for t in servos.tables.values())
@@ -162,13 +165,13 @@ def test_broadcast_frames_never_wait():
 def test_sync_write_sends_the_sealed_buffer_itself():
     bus, uart = make_bus()
     frame = rx28.SyncPositionFrame(list(range(1, 13)))
-    assert bus.write_sync(frame) == 0 and uart.take_tx() == b""  # incomplete: nothing sent
+    assert bus.send(frame.seal()) == 0 and uart.take_tx() == b""  # incomplete: nothing sent
     for i in range(12):
         frame.set(i, 512, 0)
     sent = []
     uart.write = lambda buf: sent.append(buf) or len(buf)
-    bus.write_sync(frame)
-    bus.write_sync(frame)
+    bus.send(frame.seal())
+    bus.send(frame.seal())
     assert sent[0] is frame.buf and sent[1] is frame.buf and len(sent[0]) == 68
 
 
@@ -177,12 +180,12 @@ def test_ping_scan_and_reads():
     bus, _ = make_bus(servos)
     assert bus.ping(1) == (rx28.OK, 28)
     assert bus.ping(2) == (rx28.TIMEOUT, -1)
-    assert bus.scan(1, 6) == [(1, 28), (3, 28), (5, 28)]
+    assert scan(bus.ping, range(1, 7)) == ([(1, 28), (3, 28), (5, 28)], [2, 4, 6])
     assert bus.read_position(3) == (rx28.OK, 512)
-    assert bus.read_voltage(3) == (rx28.OK, 120)
-    assert bus.read_temperature(5) == (rx28.OK, 41)
-    assert bus.read_load(5) == (rx28.OK, 0)
-    assert bus.read_moving(5) == (rx28.OK, 0)
+    assert bus.read_u8(3, rx28.PRESENT_VOLTAGE) == (rx28.OK, 120)
+    assert bus.read_u8(5, rx28.PRESENT_TEMPERATURE) == (rx28.OK, 41)
+    assert bus.read_u16(5, rx28.PRESENT_LOAD) == (rx28.OK, 0)
+    assert bus.read_u8(5, rx28.MOVING) == (rx28.OK, 0)
     assert bus.read_u8(1, rx28.BAUD) == (rx28.OK, 34)
     assert bus.read_u16(1, rx28.MODEL_NUMBER) == (rx28.OK, 28)
     check_direction_pin(machine.EVENTS)
@@ -213,19 +216,18 @@ def test_set_id(from_new_id):
     assert bus.set_id(9, 254) == (rx28.BAD_ARG, 0)
 
 
-def test_set_baud_register():
+def test_baud_register_write():
     servos = FakeServos([1])
     bus, _ = make_bus(servos)
-    assert bus.set_baud_register(1, rx28.baud_register(1000000)) == (rx28.OK, 0)
+    assert bus.write_u8(1, rx28.BAUD, rx28.baud_register(1000000)) == (rx28.OK, 0)
     assert servos.tables[1][4] == 1
-    assert bus.set_baud_register(1, 255) == (rx28.BAD_ARG, 0)
 
 
 def test_servo_error_reported_with_value():
     servos = FakeServos([1])
     servos.error = rx28.ERR_OVERHEAT | rx28.ERR_OVERLOAD
     bus, _ = make_bus(servos)
-    assert bus.read_temperature(1) == (rx28.SERVO_ERROR, 41)
+    assert bus.read_u8(1, rx28.PRESENT_TEMPERATURE) == (rx28.SERVO_ERROR, 41)
     assert bus.last_error == 0x24
     assert bus.torque_all(False) == (rx28.OK, 0)
     assert bus.write_u16(1, rx28.TORQUE_LIMIT, 1023) == (rx28.SERVO_ERROR, 0x24)
@@ -236,7 +238,7 @@ def test_silent_peer_times_out_without_raising():
     bus, _ = make_bus(lambda data: None)
     assert bus.read_position(4) == (rx28.TIMEOUT, -1)
     assert bus.ping(4) == (rx28.TIMEOUT, -1)
-    assert bus.scan(1, 3) == []
+    assert scan(bus.ping, range(1, 4)) == ([], [1, 2, 3])
     assert bus.timeouts == 5 and bus.corrupt == 0
     check_direction_pin(machine.EVENTS)
 
@@ -264,8 +266,8 @@ def test_echo_discarded_for_every_helper():
     servos = FakeServos([1, 2])
     bus, uart = make_bus(servos)
     uart.echo = True
-    assert bus.scan(1, 3) == [(1, 28), (2, 28)]
-    assert bus.read_voltage(2) == (rx28.OK, 120)
+    assert scan(bus.ping, range(1, 4)) == ([(1, 28), (2, 28)], [3])
+    assert bus.read_u8(2, rx28.PRESENT_VOLTAGE) == (rx28.OK, 120)
     assert bus.write_u8(2, rx28.LED, 1) == (rx28.OK, 0)
     # scan: 3 pings + 2 model reads, then one read and one write
     assert bus.echoes == 7 and bus.timeouts == 1 and bus.corrupt == 0

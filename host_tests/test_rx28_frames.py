@@ -1,6 +1,7 @@
 """rx28 frame builders, SyncPositionFrame, baud and bus-time figures against RX28_NOTES.md."""
 import pytest
 
+import dxl_extra
 import rx28
 
 
@@ -37,9 +38,9 @@ def test_robotis_four_servo_via_sync_position_frame():
     (rx28.build_ping, (1,), "FF FF 01 02 01 FB"),
     (rx28.build_read, (1, 0x2B, 1), "FF FF 01 04 02 2B 01 CC"),
     (rx28.build_write, (0xFE, 3, [1]), "FF FF FE 04 03 03 01 F6"),
-    (rx28.build_reg_write, (1, 0x1E, [0xF4, 0x01]), "FF FF 01 05 04 1E F4 01 E2"),
-    (rx28.build_action, (), "FF FF FE 02 05 FA"),
-    (rx28.build_reset, (0,), "FF FF 00 02 06 F7"),
+    (dxl_extra.build_reg_write, (1, 0x1E, [0xF4, 0x01]), "FF FF 01 05 04 1E F4 01 E2"),
+    (dxl_extra.build_action, (), "FF FF FE 02 05 FA"),
+    (dxl_extra.build_reset, (0,), "FF FF 00 02 06 F7"),
 ])
 def test_notes_example_packets(builder, args, expected):
     assert frame(builder, *args) == hexbytes(expected)
@@ -148,7 +149,7 @@ def test_builders_refuse_bad_args():
     assert rx28.build_write(buf, 0xFF, 30, [1]) == 0
     assert rx28.build_write(buf, 1, 30, [0] * 137) == 0  # 144 bytes
     assert rx28.build_write(buf, 1, 30, [0] * 136) == 143
-    assert rx28.build_reset(buf, rx28.BROADCAST_ID) == 0
+    assert dxl_extra.build_reset(buf, rx28.BROADCAST_ID) == 0
 
 
 def test_error_names():

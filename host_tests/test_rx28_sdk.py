@@ -1,9 +1,12 @@
-"""rx28 frames byte for byte against ROBOTIS's DynamixelSDK (Protocol 1.0), over random inputs."""
+"""rx28 frames byte for byte against ROBOTIS's DynamixelSDK (Protocol 1.0), over random inputs
+(and the test side's REG_WRITE/ACTION/RESET frames, dxl_extra)."""
 import dynamixel_sdk as sdk
 from hypothesis import given, settings, strategies as st
 
+import dxl_extra
 import machine
 import rx28
+import rx28_bus
 
 MANY = settings(max_examples=300, deadline=None)
 MODEL = 28
@@ -141,7 +144,7 @@ def test_write_1_and_2_bytes_match(sid, addr, value8, value16):
 def test_reg_write_matches(sid, addr, data):
     port = CapturePort()
     PH.regWriteTxOnly(port, sid, addr, len(data), data)
-    assert port.written == [ours(rx28.build_reg_write, sid, addr, data)]
+    assert port.written == [ours(dxl_extra.build_reg_write, sid, addr, data)]
 
 
 @MANY
@@ -156,7 +159,7 @@ def test_ping_matches_sdk_ping_and_bus_ping(sid):
     machine.reset_stub()
     uart = machine.UART(6, 57600)
     uart.peer = servo
-    bus = rx28.Bus(uart, machine.Pin("PC8", machine.Pin.OUT))
+    bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT))
     assert bus.ping(sid) == (rx28.OK, MODEL)
     assert [e[2] for e in machine.EVENTS if e[0] == "uart_write"] == expected
 
@@ -167,4 +170,4 @@ def test_action_and_reset_match(action_id, reset_id):
     port = CapturePort()
     PH.action(port, action_id)
     PH.factoryReset(port, reset_id)
-    assert port.written == [ours(rx28.build_action, action_id), ours(rx28.build_reset, reset_id)]
+    assert port.written == [ours(dxl_extra.build_action, action_id), ours(dxl_extra.build_reset, reset_id)]

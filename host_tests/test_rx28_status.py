@@ -4,6 +4,7 @@ from hypothesis import given, settings, strategies as st
 
 import machine
 import rx28
+import rx28_bus
 
 
 def hexbytes(s):
@@ -115,9 +116,9 @@ def test_own_echo_then_real_reply_via_bus():
     uart = machine.UART(6, 57600)
     uart.echo = True
     uart.peer = lambda data: status(1, b"\x20")
-    bus = rx28.Bus(uart, machine.Pin("PC8", machine.Pin.OUT))
+    bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT))
     # READ of address 43: the echo FF FF 01 04 02 2B 01 CC is itself a "valid" status
-    assert bus.read_temperature(1) == (rx28.OK, 0x20)
+    assert bus.read_u8(1, rx28.PRESENT_TEMPERATURE) == (rx28.OK, 0x20)
     assert bus.echoes == 1 and bus.corrupt == 0
 
 
@@ -125,7 +126,7 @@ def test_echo_alone_is_timeout_not_reply():
     machine.reset_stub()
     uart = machine.UART(6, 57600)
     uart.echo = True
-    bus = rx28.Bus(uart, machine.Pin("PC8", machine.Pin.OUT))
+    bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT))
     # the PING echo FF FF 01 02 01 FB parses as id 1 / voltage error: must not count as an answer
     assert bus.ping(1) == (rx28.TIMEOUT, -1)
     assert bus.echoes == 1 and bus.timeouts == 1

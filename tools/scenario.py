@@ -4,7 +4,7 @@ Used by the differential tests (CPython vs the MicroPython VM must give byte-ide
 frames and reply lines) and by the tick benchmark (heap bytes and VM time per tick)."""
 import gc
 
-import rx28
+import rx28_bus
 from compat import ticks_us, ticks_diff
 from controller import Controller
 from phone import Phone
@@ -80,7 +80,7 @@ def make(keep_frames=True, hz=25):
     cfg.tick_hz = hz
     clock = FakeClock()
     uart = RecordingUART(keep_frames)
-    bus = rx28.Bus(uart, NullPin(), cfg.servo_baud)
+    bus = rx28_bus.Bus(uart, NullPin(), cfg.servo_baud)
     replies = []
     ctl = Controller(cfg, bus, replies.append, clock.now, clock.us)
     phone = Phone(ctl, replies.append)

@@ -1,0 +1,192 @@
+"""RX-28 servo bus transport: a half-duplex UART with the MAX485 direction pin, over the rx28 protocol."""
+from compat import ticks_us, ticks_diff
+from rx28 import (BAD_ARG, BROADCAST_ID, CORRUPT, ID, MAX_ID, MAX_PACKET, MODEL_NUMBER, OK,
+                  PRESENT_POSITION, SERVO_ERROR, TIMEOUT, TORQUE_ENABLE, WRONG_ID, build_ping,
+                  build_read, build_write, in_range, parse_status, reply_timeout_us)
+
+_NO_REPLY = (OK, 0, 0)
+_TIMEOUT_RESULT = (TIMEOUT, 0, 0)
+_BAD_ARG_RESULT = (BAD_ARG, 0, 0)
+
+
+class Bus:
+    """Half-duplex RS-485 servo bus; the UART and the direction pin are injected."""
+
+    def __init__(self, uart, de_pin, baud=57600, return_delay_us=500, flush_before_release=False):
+        self.uart = uart
+        self.de = de_pin
+        self.baud = baud
+        self.return_delay_us = return_delay_us
+        self.flush_before_release = flush_before_release
+        self.tx = bytearray(MAX_PACKET)
+        self.rx = bytearray(2 * MAX_PACKET)  # room for our own echo plus the longest reply
+        self._rxmv = memoryview(self.rx)
+        self.params = bytearray(MAX_PACKET)
+        self._b1 = bytearray(1)
+        self._b2 = bytearray(2)
+        self.rx_len = 0  # bytes received by the last transact, the reply starting at rx_start
+        self.rx_start = 0
+        self.last_error = 0  # error byte of the last reply
+        self.frames_sent = 0
+        self.timeouts = 0
+        self.corrupt = 0
+        self.wrong_ids = 0
+        self.echoes = 0
+        de_pin.value(0)
+
+    def send(self, frame, n=-1):
+        """Transmit frame[:n] (all of it by default) with the driver enabled; returns n."""
+        if frame is None:
+            return 0
+        if n < 0:
+            n = len(frame)
+        if n == 0 or n > len(frame):
+            return 0
+        self.de.value(1)
+        try:
+            # a whole frame (the hot path) goes out as is: no slice, no allocation
+            self.uart.write(frame if n == len(frame) else memoryview(frame)[:n])
+            if self.flush_before_release:
+                self.uart.flush()
+        finally:
+            self.de.value(0)  # a stuck driver would silence the whole bus
+        self.frames_sent += 1
+        return n
+
+    def drain(self):
+        u = self.uart
+        while u.any():
+            if not u.readinto(self.rx):
+                break
+
+    def transact(self, frame, n, expected_id, nparams):
+        """Send, then wait for expected_id's status with nparams params -> (code, error, nparams)."""
+        if expected_id == BROADCAST_ID or (n > 2 and frame[2] == BROADCAST_ID):
+            return _NO_REPLY if self.send(frame, n) else _BAD_ARG_RESULT
+        self.drain()
+        if not self.send(frame, n):
+            return _BAD_ARG_RESULT
+        res = self._receive(frame, n, expected_id, nparams)
+        c = res[0]
+        if c == OK or c == SERVO_ERROR:
+            self.last_error = res[1]
+        elif c == TIMEOUT:
+            self.timeouts += 1
+        elif c == WRONG_ID:
+            self.wrong_ids += 1
+        else:
+            self.corrupt += 1
+        return res
+
+    def _receive(self, frame, n, sid, nparams):
+        u = self.uart
+        rx = self.rx
+        got = 0
+        skip = 0
+        echo = True  # the bytes so far may still be our own frame coming back
+        res = _TIMEOUT_RESULT
+        limit = reply_timeout_us(nparams, self.baud, self.return_delay_us)
+        t0 = ticks_us()
+        while ticks_diff(ticks_us(), t0) < limit and got < len(rx):
+            k = u.any()
+            if not k:
+                continue
+            if k > len(rx) - got:
+                k = len(rx) - got
+            r = u.readinto(self._rxmv[got:got + k])
+            if not r:
+                continue
+            got += r
+            if echo:
+                e = 0  # a glitch byte from the driver switching may precede the echo
+                while e < got and rx[e] != 0xFF:
+                    e += 1
+                m = got - e if got - e < n else n
+                i = 0
+                while i < m and rx[e + i] == frame[i]:
+                    i += 1
+                if i < m:
+                    echo = False
+                elif m == n:
+                    echo = False
+                    skip = e + n
+                    self.echoes += 1
+                else:
+                    continue
+            res = parse_status(rx, got, sid, self.params, skip)
+            if res[0] == OK or res[0] == SERVO_ERROR:
+                if res[2] != nparams:
+                    res = (CORRUPT, res[1], res[2])
+                break
+        self.rx_len = got
+        self.rx_start = skip
+        if echo and got:  # only a fragment of our own frame came back
+            res = parse_status(rx, got, sid, None)
+        return res
+
+    # ---- helpers: (code, value) for reads (value -1 when nothing was read), (code, error) for writes
+
+    def read(self, sid, addr, count):
+        """READ count bytes from addr -> result code; the bytes are in self.params, the
+        servo's error byte in self.last_error."""
+        n = build_read(self.tx, sid, addr, count)
+        if not n:
+            return BAD_ARG
+        return self.transact(self.tx, n, sid, count)[0]
+
+    def read_u8(self, sid, addr):
+        c = self.read(sid, addr, 1)
+        return c, (self.params[0] if c == OK or c == SERVO_ERROR else -1)
+
+    def read_u16(self, sid, addr):
+        c = self.read(sid, addr, 2)
+        p = self.params
+        return c, (p[0] | (p[1] << 8) if c == OK or c == SERVO_ERROR else -1)
+
+    def _write(self, sid, addr, data):
+        n = build_write(self.tx, sid, addr, data)
+        if not n:
+            return BAD_ARG, 0
+        r = self.transact(self.tx, n, sid, 0)
+        return r[0], r[1]
+
+    def write_u8(self, sid, addr, value):
+        if not in_range(value, 0, 255):
+            return BAD_ARG, 0
+        self._b1[0] = value
+        return self._write(sid, addr, self._b1)
+
+    def write_u16(self, sid, addr, value):
+        if not in_range(value, 0, 0xFFFF):
+            return BAD_ARG, 0
+        self._b2[0] = value & 0xFF
+        self._b2[1] = value >> 8
+        return self._write(sid, addr, self._b2)
+
+    def torque_all(self, on):
+        return self.write_u8(BROADCAST_ID, TORQUE_ENABLE, 1 if on else 0)
+
+    def ping(self, sid):
+        """PING, then READ the model number -> (code, model)."""
+        n = build_ping(self.tx, sid)
+        if not n:
+            return BAD_ARG, -1
+        c = self.transact(self.tx, n, sid, 0)[0]
+        if c != OK and c != SERVO_ERROR:
+            return c, -1
+        return self.read_u16(sid, MODEL_NUMBER)
+
+    def read_position(self, sid):
+        return self.read_u16(sid, PRESENT_POSITION)
+
+    def set_id(self, sid, new_id):
+        # never by broadcast: every servo on the bus would take the same id
+        if not (in_range(sid, 0, MAX_ID) and in_range(new_id, 0, MAX_ID)):
+            return BAD_ARG, 0
+        c, err = self.write_u8(sid, ID, new_id)
+        if c == WRONG_ID:  # the status may already carry the new id
+            r = parse_status(self.rx, self.rx_len, new_id, None, self.rx_start)
+            if r[0] == OK or r[0] == SERVO_ERROR:
+                self.wrong_ids -= 1
+                c, err = r[0], r[1]
+        return c, err
