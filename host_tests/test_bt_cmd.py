@@ -498,7 +498,8 @@ ITEM = st.one_of(valid_lines(), st.sampled_from([bytes([k]) for k in bt_cmd.KEYS
                  st.sampled_from([bytes([b]) for b in bt_cmd.IGNORED]), st.just(DABBLE))
 
 
-@settings(max_examples=1000, derandomize=True, deadline=None)
+@settings(max_examples=1000, derandomize=True, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large])
 @given(st.lists(ITEM, max_size=12), st.integers(50, 120))
 def test_fuzz_keys_lines_and_noise_interleaved_in_time(items, gap):
     """RC keys, app noise, gamepad frames and typed lines from one link, each its own burst:
