@@ -1,6 +1,8 @@
 """Motion controller: modes, safety and the control tick (gait -> trajectory -> IK -> one SYNC WRITE)."""
 import gait
+import gaits
 import ik
+import poses
 from robot_config import LEG_NAMES
 from servo_out import ServoOut
 from trajectory import FootTrajectories
@@ -21,7 +23,6 @@ MOVING = (WALK, POSE, STANDUP)
 
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
 STANDUP_SECONDS = 2.5     # a limp femur folds ~1.7 rad from the stance: 1.5 s at that speed
-COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
 QUICK_STOP_SPEED = 120.0   # cm/s: a quick stop (deadman) runs the gait at least this fast...
 QUICK_STOP_MAX = 24        # ...but at most this many gait steps per tick
 RATES = (25, 50, 100)
@@ -62,12 +63,10 @@ class Controller(Ticker):
         self.traj = FootTrajectories(4, cfg.period)
         for leg in range(4):
             self.traj.place(leg, *self.home[leg])
-        self.gaits = {}
-        for name in gait.GAITS:
-            self.gaits[name] = gait.GAITS[name](self.traj, self.home)
-        self.gait = self.gaits["dualpod"]
-        self.pose_move = gait.PoseMove(self.traj, self.home)
-        self.step_home = gait.StepHome(self.traj, self.home)
+        self.gaits = gaits.build(self.traj, self.home)
+        self.gait = self.gaits[gaits.DEFAULT]
+        self.pose_move = poses.PoseMove(self.traj, self.home)
+        self.step_home = poses.StepHome(self.traj, self.home)
         self.motion = None       # the sequencer driving the feet, or None
         self._hurry = 1          # gait steps per tick (more during a quick stop)
         self.pending_walk = None  # walk queued behind a stop in progress
@@ -156,6 +155,13 @@ class Controller(Ticker):
             return "servo %d %s%s" % (sid, why, ", " + hint if hint else "")
         return self.fault if self.mode == HOLD else None
 
+    def _to_stance(self):
+        """Feet onto the default stance at once (no pose), servo values solved -> solve_all()."""
+        for leg in range(4):
+            self.traj.place(leg, *self.home[leg])
+        self.pose_move.current = [0.0] * 6
+        return self.solve_all()
+
     def _halt(self):
         """Every foot stops where it is; no motion is running or queued."""
         self.traj.stop()
@@ -229,18 +235,17 @@ class Controller(Ticker):
                 self._bad_walk = (key, str(e))
                 raise e
             self._walk_key, self._walk_points = key, (front, rear)
-        continuous = cycles == 0
         if self.mode == WALK and not self.gait.stopping:
             if not (same and speed == self.gait.speed):
                 self.gait.set_maneuver(front, rear, z, speed)
-            self.gait.cycles = self.gait.cycles_done + cycles if cycles else 0
+            self.gait.set_cycles(cycles)
         elif self.mode in (WALK, STANDUP):
-            self.pending_walk = (front, rear, z, speed, cycles, continuous)
+            self.pending_walk = (front, rear, z, speed, cycles)
         else:
             self.gait.start(front, rear, z, speed, cycles)
             self.motion = self.gait
             self.mode = WALK
-        self.continuous = continuous
+        self.continuous = cycles == 0
 
     def _reach(self, x, y, w, z, steps=6):
         """Largest fraction s (to 1/2^steps) for which walk s*x, s*y, s*w at lift z is reachable."""
@@ -256,9 +261,9 @@ class Controller(Ticker):
 
     def _start_pending(self):
         if self.pending_walk is not None:
-            front, rear, z, speed, cycles, continuous = self.pending_walk
+            front, rear, z, speed, cycles = self.pending_walk
             self.pending_walk = None
-            self.continuous = continuous  # _motion_finished cleared it: the deadman must cover this walk
+            self.continuous = cycles == 0  # _motion_finished cleared it: the deadman must cover this walk
             self.gait.start(front, rear, z, speed, cycles)
             self.motion = self.gait
             self.mode = WALK
@@ -274,14 +279,12 @@ class Controller(Ticker):
         self.pending_walk = None
         self.continuous = False
         if self.mode == WALK:
-            self.gait.request_stop()
+            self.gait.stop()
             if quick:
                 self._hurry = max(1, min(QUICK_STOP_MAX, int(ceil(QUICK_STOP_SPEED / self.gait.speed))))
             return "stopping: finishing the step, feet down"
         if self.mode == POSE:
-            move = self.pose_move
-            move.goal = list(move.current)
-            move.segments = move.segment  # finish the segment under way, then hold
+            self.pose_move.hold()
             return "stopping the pose where it is"
         return "already stopped"
 
@@ -315,14 +318,11 @@ class Controller(Ticker):
         self._pose(goal, speed)
 
     def _pose(self, goal, speed):
-        move = self.pose_move
-        start = move.current
-        n = move.waypoints(start, goal)
-        bad = gait.check_pose(self.kin, self.home, start, goal, n)
+        bad = self.pose_move.check(self.kin, goal)
         if bad:
             raise _unreachable(bad)
-        move.start(goal, speed)
-        self.motion = move
+        self.pose_move.start(goal, speed)
+        self.motion = self.pose_move
         self.mode = POSE
 
     def set_speed(self, v):
@@ -347,12 +347,9 @@ class Controller(Ticker):
         """Control rate 25, 50 or 100 Hz, when the servo bus can carry it."""
         if hz not in RATES:
             raise Refused("rate must be 25, 50 or 100 Hz")
-        bus = self.out.tick_bus_us(self.health is not None)
-        need = bus + COMPUTE_BUDGET_US
-        period = 1000000 // hz
-        if need > period:
-            raise Refused("rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
-                hz, need, bus, COMPUTE_BUDGET_US, period))
+        bad = self.out.rate_problem(hz, self.health is not None)
+        if bad:
+            raise Refused(bad)
         if self.mode in MOVING:
             raise busy(self.mode)
         self.cfg.tick_hz = hz
@@ -380,10 +377,7 @@ class Controller(Ticker):
         if self.torque:
             return "torque already on"
         # RX-28s take a goal position as "torque on": stand up slowly into the default stance.
-        for leg in range(4):
-            self.traj.place(leg, *self.home[leg])
-        self.pose_move.current = [0.0] * 6
-        bad = self.solve_all()
+        bad = self._to_stance()
         if bad:
             raise Refused("default stance unreachable: leg %d %s (check the calibration)" % (bad[0], ik.REASONS[bad[1]]))
         if self.bus is not None:
@@ -418,10 +412,7 @@ class Controller(Ticker):
             self.torque = True
             self.mode = IDLE
         self.kin.refresh()
-        for leg in range(4):
-            self.traj.place(leg, *self.home[leg])
-        self.pose_move.current = [0.0] * 6
-        bad = self.solve_all()
+        bad = self._to_stance()
         if bad:
             self.cfg.apply_calibration(before)
             self.kin.refresh()

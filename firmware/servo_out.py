@@ -1,7 +1,8 @@
-"""Servo output: the tick's servo values -> one SYNC WRITE (with feed-forward speeds), and its bus time."""
+"""Servo output: the tick's servo values -> one SYNC WRITE (with feed-forward speeds); bus time and rate budget."""
 import rx28
 
 HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us)
+COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
 
 
 class ServoOut:
@@ -46,3 +47,13 @@ class ServoOut:
             return self.bus_us
         baud = self.cfg.servo_baud
         return self.bus_us + rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
+
+    def rate_problem(self, hz, health):
+        """Why a tick rate of hz does not fit the bus and the compute budget, or None."""
+        bus = self.tick_bus_us(health)
+        need = bus + COMPUTE_BUDGET_US
+        period = 1000000 // hz
+        if need <= period:
+            return None
+        return "rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
+            hz, need, bus, COMPUTE_BUDGET_US, period)

@@ -52,6 +52,21 @@ class FootTrajectories:
         st[0], st[1], st[2] = dx * k, dy * k, dz * k
         self.left[i] = n
 
+    def jump(self, i, x, y, z):
+        """Foot i reaches (x, y, z) at the next advance (a one-tick move, no step computed)."""
+        t = self.target[i]
+        t[0] = x
+        t[1] = y
+        t[2] = z
+        self.left[i] = 1
+
+    def shift(self, i, dx, dy):
+        """Foot i moves by (dx, dy) from its target at the next advance (a one-tick move)."""
+        t = self.target[i]
+        t[0] += dx
+        t[1] += dy
+        self.left[i] = 1
+
     def snapshot(self, i):
         """Foot i's move as plain data: (start, target, step, ticks left)."""
         return (list(self.pos[i]), list(self.target[i]), list(self.step[i]), self.left[i])

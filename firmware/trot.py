@@ -1,12 +1,7 @@
 """Trot gait: diagonal pairs on a phase clock, overlapping stances, shaped swings, ramped stops."""
 from math import cos, sin, pi
 from compat import const
-
-# Where a foot is headed: the same values as gait.HOME / FRONT / REAR (not imported, so
-# that gait.py can import this module to list the gait).
-HOME = 0
-FRONT = 1
-REAR = 2
+from gait import HOME, FRONT, REAR
 
 PAIRS = ((0, 2), (1, 3))  # diagonal pairs, half a cycle apart
 DUTY = 0.5                # fraction of the cycle a foot is down (0.5: a cycle covers 4 steps,
@@ -25,7 +20,7 @@ SWING_EARLY = 0.12
 
 
 class Trot:
-    """Continuous diagonal trot with the interface of gait.PhaseGait.
+    """Continuous diagonal trot; implements the gait protocol (see gaits.py).
 
     Timing: `speed` is the stance foot speed in the body frame, so a straight walk moves
     the body at `speed`. A stance carries a foot from its front to its rear point (stride
@@ -44,14 +39,14 @@ class Trot:
     that stance), easing horizontally by (1 - cos pi g) / 2 with g = s rescaled from
     [SWING_HOLD, 1 - SWING_EARLY] to [0, 1], lifted by lift sin(pi s).
 
-    Each tick the trot writes its feet straight into the trajectory as one-tick moves
-    (target, left = 1: what set_target(..., ticks=1) does without its 7 floats per foot);
+    Each tick the trot hands its feet to the trajectory as one-tick moves (traj.jump and
+    traj.shift: what set_target(..., ticks=1) does without its 7 floats per foot);
     traj.advance() moves them and reports them moved, so the controller's IK path is
     unchanged. A new maneuver, speed, lift or duty is timed at the next cycle start; each
     foot takes its new line at its next lift-off."""
 
     name = "trot"
-    # Servo speed feed-forward (see Controller._step): off, because in the twin servos sent
+    # Servo speed feed-forward (see servo_out.ServoOut.send): off, because in the twin servos sent
     # exactly "arrive by the next tick" trail their goals by ~3 deg and the trot loses 30 % of
     # its stride; with 0 (full speed) it covers its 4 steps per cycle.
     feed_forward = False
@@ -158,7 +153,11 @@ class Trot:
         self.speed = speed
         self._pending = True
 
-    def request_stop(self):
+    def set_cycles(self, cycles):
+        """End after `cycles` more cycles from now (0: trot until stopped)."""
+        self.cycles = self.cycles_done + cycles if cycles else 0
+
+    def stop(self):
         """Ramp the step down over one cycle and bring every foot home."""
         if self.active and not self.stopping:
             self._stop_at(self._tick)
@@ -193,10 +192,9 @@ class Trot:
     # ---- per tick ---------------------------------------------------------------------
 
     def _drive(self, k, p, c, changed):
-        """Write pair k's feet for this tick; p = its phase tick (swing first, then stance)."""
+        """Move pair k's feet for this tick; p = its phase tick (swing first, then stance)."""
         legs = PAIRS[k]
-        tg = self.traj.target
-        left = self.traj.left
+        traj = self.traj
         n_sw = self._n_sw
         if p < n_sw:
             if p == 0:
@@ -210,11 +208,7 @@ class Trot:
             sx = self._sx
             sy = self._sy
             for i in legs:
-                t = tg[i]
-                t[0] = lx[i] + sx[i] * e
-                t[1] = ly[i] + sy[i] * e
-                t[2] = zt[i][p]
-                left[i] = 1
+                traj.jump(i, lx[i] + sx[i] * e, ly[i] + sy[i] * e, zt[i][p])
             if p == n_sw - 1:
                 self._swinging[k] = False
             return
@@ -236,10 +230,7 @@ class Trot:
             vx = self._vx
             vy = self._vy
             for i in legs:
-                t = tg[i]
-                t[0] += vx[i]
-                t[1] += vy[i]
-                left[i] = 1
+                traj.shift(i, vx[i], vy[i])
             return
         uf = u * self._inv_U
         steady = c == self._R
@@ -256,11 +247,7 @@ class Trot:
                 else:
                     bx[i] = h[0]
                     by[i] = h[1]
-            t = tg[i]
-            t[0] = bx[i] + uf * dx[i]
-            t[1] = by[i] + uf * dy[i]
-            t[2] = self._hz[i]
-            left[i] = 1
+            traj.jump(i, bx[i] + uf * dx[i], by[i] + uf * dy[i], self._hz[i])
             if steady:
                 self._vx[i] = self._kv * dx[i]
                 self._vy[i] = self._kv * dy[i]

@@ -3,6 +3,7 @@ import numpy as np
 import pytest
 
 import gait
+import poses
 import ik
 import trajectory
 import trot
@@ -73,15 +74,15 @@ def test_poses_in_single_precision(single, goal):
     cfg = single
     kin = ik.LegKinematics(cfg)
     traj, _ = make(cfg, gait.Dualpod)
-    move = gait.PoseMove(traj, cfg.default_feet)
+    move = poses.PoseMove(traj, cfg.default_feet)
     goal = [F(v) for v in goal]
-    assert gait.check_pose(kin, cfg.default_feet, [F(0)] * 6, goal, move.waypoints([F(0)] * 6, goal)) is None
+    assert poses.check_pose(kin, cfg.default_feet, [F(0)] * 6, goal, move.waypoints([F(0)] * 6, goal)) is None
     move.start(goal, F(20.0))
     out = [0] * 12
     while move.update():
         traj.advance()
         for leg in range(4):
             assert kin.solve(leg, *traj.pos[leg], out) == ik.OK
-    feet = gait.pose_points(cfg.default_feet, goal)
+    feet = poses.pose_points(cfg.default_feet, goal)
     for leg in range(4):
         assert np.allclose(traj.pos[leg], feet[leg], atol=1e-4)

@@ -132,7 +132,7 @@ def test_stop_mid_walk_finishes_the_phase_and_sets_all_feet_down_home():
         for _ in range(stop_tick):
             g.update()
             traj.advance()
-        g.request_stop()
+        g.stop()
         while g.update():
             traj.advance()
         assert [list(p) for p in traj.pos] == [list(p) for p in cfg.default_feet]

@@ -1,11 +1,11 @@
-"""Static body moves: feet stay planted, the body reaches the commanded pose."""
+"""Body poses and step-home (firmware/poses.py): feet stay planted, the body reaches the pose, feet step home."""
 import math
 
 import numpy as np
 import pytest
 
-import gait
 import ik
+import poses
 from robot_config import RobotConfig
 from tools.rigid import fit_rigid, rpy_from_matrix
 from trajectory import FootTrajectories
@@ -23,8 +23,8 @@ def run_pose(goal, speed=20.0):
     traj = FootTrajectories(4, 0.04)
     for leg in range(4):
         traj.place(leg, *cfg.default_feet[leg])
-    move = gait.PoseMove(traj, cfg.default_feet)
-    assert gait.check_pose(kin, cfg.default_feet, [0] * 6, goal, move.waypoints([0] * 6, goal)) is None
+    move = poses.PoseMove(traj, cfg.default_feet)
+    assert poses.check_pose(kin, cfg.default_feet, [0] * 6, goal, move.waypoints([0] * 6, goal)) is None
     move.start(goal, speed)
     worst_residual = 0.0
     while move.update():
@@ -55,13 +55,13 @@ def test_pose_keeps_the_feet_planted_and_reaches_the_command(goal):
 def test_pose_signs_follow_rep103():
     # yaw +: body turns left, so a world-fixed foot ahead appears to the body's right
     cfg = RobotConfig()
-    p = gait.pose_points(cfg.default_feet, (0, 0, 0, 10, 0, 0))
+    p = poses.pose_points(cfg.default_feet, (0, 0, 0, 10, 0, 0))
     assert p[1][1] < cfg.default_feet[1][1] and p[1][0] > cfg.default_feet[1][0]
     # z +: body rises, feet appear lower
-    p = gait.pose_points(cfg.default_feet, (0, 0, 1, 0, 0, 0))
+    p = poses.pose_points(cfg.default_feet, (0, 0, 1, 0, 0, 0))
     assert all(abs(p[i][2] - (cfg.default_feet[i][2] - 1)) < 1e-12 for i in range(4))
     # pitch +: nose down (REP-103), front feet appear higher
-    p = gait.pose_points(cfg.default_feet, (0, 0, 0, 0, 5, 0))
+    p = poses.pose_points(cfg.default_feet, (0, 0, 0, 0, 5, 0))
     assert p[0][2] > cfg.default_feet[0][2] and p[2][2] < cfg.default_feet[2][2]
 
 
@@ -70,7 +70,7 @@ def test_return_to_default_stance():
     traj = FootTrajectories(4, 0.04)
     for leg in range(4):
         traj.place(leg, *cfg.default_feet[leg])
-    move = gait.PoseMove(traj, cfg.default_feet)
+    move = poses.PoseMove(traj, cfg.default_feet)
     for goal in ((0, 0, 0, 15, 5, -5), (0.0,) * 6):
         move.start(goal, 20.0)
         while move.update():
@@ -83,5 +83,26 @@ def test_unreachable_pose_is_refused():
     cfg = RobotConfig()
     kin = ik.LegKinematics(cfg)
     goal = (0, 0, 6, 0, 0, 0)
-    bad = gait.check_pose(kin, cfg.default_feet, [0] * 6, goal, 5)
+    bad = poses.check_pose(kin, cfg.default_feet, [0] * 6, goal, 5)
     assert bad is not None and bad[1] in (ik.TOO_FAR, ik.FEMUR_LIMIT, ik.TIBIA_LIMIT)
+
+
+def test_step_home_sets_lifted_feet_down_then_carries_each_foot_home_alone():
+    cfg = RobotConfig()
+    home = cfg.default_feet
+    traj = FootTrajectories(4, 0.04)
+    ground = [h[2] for h in home]
+    # frozen mid-walk: leg 0 lifted ahead, leg 2 planted behind, legs 1 and 3 at home
+    traj.place(0, home[0][0] + 2.0, home[0][1], home[0][2] + 2.5)
+    traj.place(1, *home[1])
+    traj.place(2, home[2][0] - 2.0, home[2][1], home[2][2])
+    traj.place(3, *home[3])
+    step = poses.StepHome(traj, home)
+    step.start(3.0, 20.0, ground)
+    lifted_at_once = []
+    while step.update():
+        traj.advance()
+        lifted_at_once.append(sum(traj.pos[leg][2] > ground[leg] + 1e-9 for leg in range(4)))
+    assert max(lifted_at_once) == 1  # never more than one foot in the air
+    for leg in range(4):
+        assert np.allclose(traj.pos[leg], home[leg], atol=1e-9)

@@ -65,10 +65,35 @@ def at_home(traj, cfg):
     return [list(p) for p in traj.pos] == [list(p) for p in cfg.default_feet]
 
 
+def timing(g, traj, ticks, leg=0):
+    """Run `ticks` ticks; leg's complete (swing, stance, cycle) lengths in ticks, as seen
+    from the outside (the gait's `lifted` flags), in the order they ended."""
+    out, lift_off, touch, was = [], None, None, g.lifted[leg]
+    for tick in range(ticks):
+        g.update()
+        traj.advance()
+        up = g.lifted[leg]
+        if up and not was:
+            if touch is not None and lift_off is not None:
+                out.append((touch - lift_off, tick - touch, tick - lift_off))
+            lift_off = tick
+        elif was and not up:
+            touch = tick
+        was = up
+    return out
+
+
+def steady_timing(hz, speed=30.0, x=2.5):
+    """(swing, stance, cycle) ticks of a steady straight trot."""
+    cfg, traj, g = start(hz, x, 0.0, 0.0, 0, speed)
+    t = timing(g, traj, 6 * hz)[2:]
+    assert t and len(set(t)) == 1, t
+    return t[0]
+
+
 def test_interface_matches_phase_gait():
     cfg, traj, g = setup()
     assert g.name == "trot" and not g.active and not g.stopping
-    assert (trot.HOME, trot.FRONT, trot.REAR) == (gait.HOME, gait.FRONT, gait.REAR)
     assert not g.update()  # idle
     front, rear = gait.walk_points(cfg.default_feet, 2.5, 0.0, 0.0)
     g.start(front, rear, LIFT, 30.0, 2)
@@ -140,8 +165,8 @@ def _swings(hz, lift=LIFT):
 def test_swing_lift_is_a_sine_with_peak_lift(hz):
     cfg, g, swings = _swings(hz)
     ground = cfg.default_feet[0][2]
-    n = g._n_sw
-    assert swings
+    n = steady_timing(hz)[0]
+    assert swings and n >= trot.MIN_SWING_TICKS
     for s in swings:
         z = s[:, 2] - ground
         assert len(z) == n + 1 and z[0] == 0 and z[-1] == 0
@@ -156,7 +181,7 @@ def test_swing_leaves_the_floor_at_once_and_has_no_jump_at_the_top(hz):
     inside the swing the vertical velocity changes by at most lift (2 - 2 cos(pi / n)) / peak
     per tick (n swing ticks). A straight up-and-down lift would jump by 4 lift / n at the top."""
     cfg, g, swings = _swings(hz)
-    n = g._n_sw
+    n = steady_timing(hz)[0]
     peak = max(math.sin(math.pi * j / n) for j in range(n + 1))
     bound = LIFT * (2 - 2 * math.cos(math.pi / n)) / peak * (1 + 1e-9)
     assert bound < 0.7 * 4 * LIFT / n
@@ -169,7 +194,7 @@ def test_swing_leaves_the_floor_at_once_and_has_no_jump_at_the_top(hz):
 @pytest.mark.parametrize("hz", RATES)
 def test_swing_moves_forward_only_once_lifted_and_arrives_before_touchdown(hz):
     cfg, g, swings = _swings(hz)
-    n = g._n_sw
+    n = steady_timing(hz)[0]
     for s in swings:
         dx = np.diff(s[:, 0])
         assert np.all(dx >= 0)  # forward, never back
@@ -202,8 +227,9 @@ def test_stance_is_front_to_rear_at_constant_velocity(hz):
         assert np.allclose(step, step[0], atol=1e-9)
         # the touchdown point is the front point: one step before the first stance sample
         assert np.allclose(s[0] - step[0], front[1], atol=1e-9)
-        assert np.linalg.norm(step[0]) / cfg.period == pytest.approx(
-            np.linalg.norm(np.subtract(front[1], rear[1])) / (g._n_st * cfg.period))
+        # front to rear point in the stance's ticks, at one speed
+        assert np.linalg.norm(step[0]) == pytest.approx(
+            np.linalg.norm(np.subtract(front[1], rear[1])) / len(s))
 
 
 @pytest.mark.parametrize("hz", RATES)
@@ -231,14 +257,14 @@ def test_duty_above_half_has_four_foot_moments_and_never_fewer_than_two(hz):
 @pytest.mark.parametrize("hz", [25, 100])
 @pytest.mark.parametrize("w", [0.0, 8.0])
 def test_stop_anywhere_ends_with_all_feet_home_and_down(hz, w):
-    n_c = None
+    cfg, traj, g = start(hz, 2.5, 0.0, w, 0)
+    n_c = timing(g, traj, 6 * hz)[-1][2]  # ticks per steady cycle
     for stop_tick in range(0, 3 * hz, max(1, hz // 12)):
         cfg, traj, g = start(hz, 2.5, 0.0, w, 0)
-        n_c = g._n_c
         for _ in range(stop_tick):
             g.update()
             traj.advance()
-        g.request_stop()
+        g.stop()
         assert g.stopping
         ticks = 0
         while g.update():
@@ -251,7 +277,7 @@ def test_stop_anywhere_ends_with_all_feet_home_and_down(hz, w):
 
 def test_stop_before_the_first_tick_finishes_at_once():
     cfg, traj, g = start(25, 2.5, 0.0, 0.0, 0)
-    g.request_stop()
+    g.stop()
     assert not g.update() and at_home(traj, cfg)
 
 
@@ -267,8 +293,9 @@ def test_trot_moves_the_body_faster_than_dualpod(hz):
     assert abs(body_d[0, 3] - 4 * 2.5 * cycles) < 1e-6
     assert v_trot > 1.3 * v_dual, (v_trot, v_dual)
     # the steady trot moves the body at the stance foot speed, within the tick rounding
-    steady = 5.0 / (t._n_st * cfg.period)
-    assert steady == pytest.approx(speed, rel=0.2) or t._n_sw == max(4, math.ceil(0.1 * hz))
+    swing, stance, _ = steady_timing(hz, speed)
+    steady = 5.0 / (stance * cfg.period)
+    assert steady == pytest.approx(speed, rel=0.2) or swing == max(4, math.ceil(0.1 * hz))
 
 
 def _check_reach(kin, traj, out):
@@ -297,6 +324,7 @@ def test_maneuver_and_speed_changes_mid_walk_stay_reachable_and_smooth(hz):
             int(3.7 * hz): (2.0, 0.0, 6.0, 15.0), int(5.2 * hz): (-2.5, 0.0, 0.0, 30.0)}
     n_c = set()
     max_step = 0.0
+    lift_off, was = None, g.lifted[0]
     for tick in range(7 * hz):
         if tick in plan:
             x, y, w, speed = plan[tick]
@@ -304,7 +332,11 @@ def test_maneuver_and_speed_changes_mid_walk_stay_reachable_and_smooth(hz):
         before = [list(p) for p in traj.pos]
         assert g.update()
         traj.advance()
-        n_c.add(g._n_c)
+        if g.lifted[0] and not was:  # a lift-off: the cycle since the last one
+            if lift_off is not None:
+                n_c.add(tick - lift_off)
+            lift_off = tick
+        was = g.lifted[0]
         _check_reach(kin, traj, out)
         for leg in range(4):
             step = np.subtract(traj.pos[leg], before[leg])
@@ -314,7 +346,7 @@ def test_maneuver_and_speed_changes_mid_walk_stay_reachable_and_smooth(hz):
     assert len(n_c) >= 2  # retimed for the new strides and speeds
     # no jumps: nothing moves further in a tick than the fastest swing does
     assert max_step < 3.0 * (5.0 + 2 * LIFT) / min(n_c) * 2
-    g.request_stop()
+    g.stop()
     while g.update():
         traj.advance()
         _check_reach(kin, traj, out)
@@ -323,16 +355,12 @@ def test_maneuver_and_speed_changes_mid_walk_stay_reachable_and_smooth(hz):
 
 def test_set_speed_retimes_at_the_next_cycle():
     cfg, traj, g = start(100, 2.5, 0.0, 0.0, 0, speed=20.0)
-    slow = g._n_c
-    for _ in range(150):
-        g.update()
-        traj.advance()
+    slow = timing(g, traj, 250)[-1][2]
     g.set_speed(40.0)  # what the controller's `speed` command and drive keys do
-    for _ in range(slow + 1):
-        g.update()
-        traj.advance()
-    assert g._n_c < slow
-    g.request_stop()
+    after = timing(g, traj, 3 * slow)
+    assert after[0][2] <= slow  # the cycle under way when the speed changed
+    assert after[-1][2] < slow  # from the next cycle start on: faster
+    g.stop()
     while g.update():
         traj.advance()
     assert at_home(traj, cfg)
@@ -341,8 +369,6 @@ def test_set_speed_retimes_at_the_next_cycle():
 def _robot_with_trot():
     from test_controller import Robot
     r = Robot()
-    c = r.ctl
-    c.gaits["trot"] = Trot(c.traj, c.home)  # what gait.GAITS["trot"] = Trot will do
     assert r.reply("gait trot") == "ok gait trot"
     return r
 

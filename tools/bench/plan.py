@@ -17,14 +17,14 @@ def phase_ticks(step, speed, lift=LIFT, period=0.04):
 def plan_distance_cm(gait_name, hz=25, step=GAIT_DISTANCE[0], speed=GAIT_DISTANCE[1],
                      cycles=GAIT_DISTANCE[2]):
     """Body travel the firmware's gait commands (planted feet's mean travel, no slip), cm."""
-    with fwload.isolated("gait", "trajectory", "robot_config") as (gait, trajectory, cfg_mod):
+    with fwload.isolated("gait", "gaits", "trajectory", "robot_config") as (gait, gaits, trajectory, cfg_mod):
         cfg = cfg_mod.RobotConfig()
         cfg.tick_hz = hz
         home = cfg.default_feet
         traj = trajectory.FootTrajectories(4, cfg.period)
         for leg in range(4):
             traj.place(leg, *home[leg])
-        g = gait.GAITS[gait_name](traj, home)
+        g = gaits.GAITS[gait_name](traj, home)
         g.start(*gait.walk_points(home, step, 0, 0), LIFT, speed, cycles)
         dist, alive = 0.0, True
         while alive:
@@ -45,11 +45,11 @@ def trot_floor():
 
 def rate_note(rates):
     """What the servo bus needs per tick at 57600 baud: SYNC WRITE + one health READ + compute."""
-    with fwload.isolated("rx28", "controller", "robot_config") as (rx28, controller, cfg_mod):
+    with fwload.isolated("rx28", "servo_out", "robot_config") as (rx28, servo_out, cfg_mod):
         baud = cfg_mod.RobotConfig().servo_baud
         sync = rx28.wire_us(rx28.sync_write_len(12, 4), baud)
         read = rx28.wire_us(8, baud) + rx28.wire_us(6 + 4, baud) + 500  # READ 4 bytes, 500 us delay
-        budget = controller.COMPUTE_BUDGET_US
+        budget = servo_out.COMPUTE_BUDGET_US
     need = sync + read + budget
     accepted = [hz for hz, reply in sorted(rates.items()) if reply.startswith("ok")]
     text = ("At %d baud a tick needs the SYNC WRITE (%d us) + the firmware's compute budget (%d us) "
