@@ -220,7 +220,7 @@ def test_scripted_servo_faults_in_the_simulator():
             " until it clears") in m["notices"]
     assert "err servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V: motion refused until it clears" in m["replies"]
     assert "! servo 7 fault cleared" in m["notices"]
-    assert m["replies"][-2].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycle"
+    assert m["replies"][-1].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycle"
 
 
 def test_rate_is_refused_when_the_bus_cannot_carry_it(tmp_path):

@@ -58,7 +58,6 @@ SESSION_REPLIES = [
     "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=continuous",
     "ok stopping: finishing the step, feet down",
     "err nan/inf not allowed",
-    STATUS_RE,                                 # the runner's closing status
 ]
 
 
@@ -109,7 +108,7 @@ def check_sync_frame(pkt):
 def test_session_replies_one_per_line(session):
     sim, m = session
     sent_lines = sum(1 for a in parse_script(SESSION) if a[0] == "send")
-    assert len(m["replies"]) == sent_lines + 1  # + the runner's closing status
+    assert len(m["replies"]) == sent_lines  # one per line (the runner asks nothing itself)
     assert len(m["replies"]) == len(SESSION_REPLIES)
     for got, want in zip(m["replies"], SESSION_REPLIES):
         if want is STATUS_RE:
@@ -150,7 +149,7 @@ def test_session_frames_at_tick_rate(session):
     gaps = [b - a for a, b in zip(t, t[1:])]
     assert min(gaps) > 0.039 and max(gaps) < 0.041
     assert m["overruns"] == 0
-    assert abs(m["ticks"] - m["frames_sent"]) <= 2 * TICK_HZ  # status is asked 1 s before the end
+    assert abs(m["ticks"] - m["frames_sent"]) <= 1  # the firmware's own tick counter, at the end
 
 
 def test_walk_distance():
@@ -187,13 +186,13 @@ def test_pose_yaw():
 
 def test_drive_keys_and_deadman_through_main():
     sim, m = run("@key F\n@wait 3\n")
-    assert m["replies"] != [] and all(r.startswith("ok mode=") for r in m["replies"])
+    assert m["replies"] == []  # keys get no reply
     notices = motion_notices(m)
     assert notices[:2] == ["! torque on, standing up", "! standing"]
     assert notices[2] == "! deadman: no command or drive key for 1 s, stopping"
     assert notices[3].startswith("! walk done: ")
     assert m["distance_m"] > 0.05
-    assert sim.status["mode"] == "idle"
+    assert m["mode"] == "idle"
 
 
 def test_determinism(session):
@@ -213,6 +212,7 @@ def test_cli_outputs(tmp_path, session):
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert p.returncode == 0, p.stderr
     assert "distance" in p.stdout and "0 direction-pin errors" in p.stdout
+    assert "REPL" not in p.stdout + p.stderr  # the firmware's Ctrl-C message means nothing here
     m = json.loads((out / "metrics.json").read_text())
     for key in ("sim_seconds", "ticks", "overruns", "frames_sent", "frames_rejected",
                 "distance_m", "heading_deg", "lateral_m", "final_rpy_deg", "cycles", "replies"):

@@ -103,7 +103,7 @@ def one(job):
         if rec:
             res["lag"] = servo_lag(rec, t0 + 1.0, t1 - 0.5)  # steady trotting, ramps left out
     res.update(fell=bool(m.get("fell")), rate_reply=_rate_reply(sim), overruns=m["overruns"],
-               rejected=m["frames_rejected"], bus_us=sim.status.get("bus_us"))
+               rejected=m["frames_rejected"], bus_us=m["bus_us"])
     return job, res
 
 

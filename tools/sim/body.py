@@ -7,7 +7,9 @@ import numpy as np
 from tools.rigid import fit_rigid, fit_planar, rpy_from_matrix
 
 CONTACT_CM = 0.05  # a foot this close to the floor carries load
-FIT_CM = 0.2      # planted feet agree with one rigid pose to this (servo units are coarse)
+FIT_CM = 0.2       # planted feet agree with one rigid pose to this (servo units are coarse)
+STABLE_CM = 2.0    # the body centre may be this far outside its feet's support polygon
+TURN_CM = 10.0     # a pose change of 1 rad weighs like 10 cm of travel (choosing the support)
 
 
 def _rz(yaw):
@@ -15,9 +17,31 @@ def _rz(yaw):
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _segment_distance(p, a, b):
+    ab = b - a
+    k = min(1.0, max(0.0, float(np.dot(p - a, ab) / max(np.dot(ab, ab), 1e-12))))
+    return float(np.linalg.norm(p - (a + k * ab)))
+
+
+def support_distance(p, points):
+    """How far the point p (x, y) lies outside the convex polygon of points (0 inside), cm."""
+    pts = [np.asarray(q[:2], dtype=float) for q in points]
+    if len(pts) == 2:
+        return _segment_distance(p, pts[0], pts[1])
+    c = sum(pts) / len(pts)
+    pts.sort(key=lambda q: math.atan2(q[1] - c[1], q[0] - c[0]))
+    edges = list(zip(pts, pts[1:] + pts[:1]))
+    inside = all((b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0 for a, b in edges)
+    return 0.0 if inside else min(_segment_distance(p, a, b) for a, b in edges)
+
+
 class KinematicBody:
     """Feet touching the floor stay where they touched it; the body pose is the rigid motion
-    that best maps the feet's body-frame points (FK of the goals) onto those world points."""
+    that maps a stable set of those feet's body-frame points (FK of the goals) onto where they
+    touched. When several sets fit (a trot's diagonal pair, or that pair plus a foot lifting
+    off), the body moves the least: it does not tip about a diagonal by itself. When none fits
+    (feet touching down between two ticks), it keeps the last tick's motion; a body with no
+    foot on the floor drops onto its lowest foot."""
 
     def __init__(self, feet_body_cm):
         feet = np.asarray(feet_body_cm, dtype=float)
@@ -26,6 +50,7 @@ class KinematicBody:
         self.anchor = [None] * len(feet)
         self.world = [self.r @ f + self.t for f in feet]
         self.yaw_unwrapped = 0.0
+        self.delta = None  # the last fitted tick's motion (rotation, translation), body frame
         self.update(feet)
         self.start_t = self.t.copy()
         self.start_yaw = self.yaw_unwrapped
@@ -39,31 +64,54 @@ class KinematicBody:
         yaw, x, y, z = fit_planar([tilt @ feet[i] for i in subset], anchors)
         return _rz(yaw) @ tilt, np.array([x, y, z])
 
+    def _change(self, r, t):
+        angle = math.acos(max(-1.0, min(1.0, (np.trace(self.r.T @ r) - 1) / 2)))
+        return TURN_CM * angle + float(np.linalg.norm(t - self.t))
+
+    def _support(self, feet):
+        """(rotation, translation) of the stable support set that moves the body least, or None."""
+        anchored = [i for i in range(len(feet)) if self.anchor[i] is not None]
+        best = None
+        for size in range(len(anchored), 1, -1):
+            for subset in combinations(anchored, size):
+                subset = list(subset)
+                r, t = self._fit(feet, subset)
+                world = [r @ f + t for f in feet]
+                if max(np.linalg.norm(world[i] - self.anchor[i]) for i in subset) > FIT_CM:
+                    continue
+                if any(world[i][2] <= CONTACT_CM for i in anchored if i not in subset):
+                    continue  # a planted foot would have to float: not this set
+                if any(world[i][2] < -FIT_CM for i in range(len(feet)) if i not in subset):
+                    continue  # a foot would sink into the floor
+                if support_distance(t[:2], [self.anchor[i] for i in subset]) > STABLE_CM:
+                    continue  # the body would tip off this set
+                change = self._change(r, t)
+                if best is None or change < best[0]:
+                    best = (change, r, t)
+            if best is not None and size == len(anchored):
+                break  # every planted foot agrees: nothing is ambiguous
+        return None if best is None else best[1:]
+
     def update(self, feet_body_cm):
         feet = np.asarray(feet_body_cm, dtype=float)
-        anchored = [i for i in range(len(feet)) if self.anchor[i] is not None]
-        # The planted feet are the largest set of anchored feet that one rigid body pose
-        # keeps on their anchors, with every other foot above the floor.
-        for size in range(len(anchored), 1, -1):
-            best = None
-            for subset in combinations(anchored, size):
-                r, t = self._fit(feet, list(subset))
-                resid = max(np.linalg.norm(r @ feet[i] + t - self.anchor[i]) for i in subset)
-                others_up = all((r @ feet[i] + t)[2] > CONTACT_CM for i in anchored if i not in subset)
-                if resid <= FIT_CM and others_up and (best is None or resid < best[0]):
-                    best = (resid, r, t)
-            if best is not None:
-                self.r, self.t = best[1], best[2]
-                break
+        fit = self._support(feet)
+        if fit is not None:
+            r, t = fit
+            self.delta = (self.r.T @ r, self.r.T @ (t - self.t))
+            self.r, self.t = r, t
         else:
-            best = None
+            # No planted set explains this tick (feet set down between ticks): keep moving as in
+            # the last fitted tick, once; then plant the feet anew where they are.
+            if self.delta is not None:
+                dr, dt = self.delta
+                self.r, self.t = self.r @ dr, self.t + self.r @ dt
+                self.delta = None
+            self.anchor = [None] * len(feet)
         world = [self.r @ f + self.t for f in feet]
         low = min(w[2] for w in world)
-        if low < -CONTACT_CM:  # the floor pushes the body up
+        if low < -CONTACT_CM or low > CONTACT_CM:
+            # The floor pushes the body up; with no foot on the floor it drops onto the lowest.
             self.t = self.t + np.array([0.0, 0.0, -low])
-        if best is None:
-            # No rigid pose keeps the feet on their anchors: they slid. Plant them anew.
-            self.anchor = [None] * len(feet)
         prev_yaw = self.yaw_unwrapped
         yaw = rpy_from_matrix(self.r)[2]
         self.yaw_unwrapped = prev_yaw + math.remainder(yaw - prev_yaw, 2 * math.pi)

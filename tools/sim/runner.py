@@ -1,85 +1,83 @@
 """Host runner: firmware/main.py, unmodified, on a simulated board, servo bus and floor."""
 import argparse
+import contextlib
 import json
 import math
 import os
 import runpy
 import shutil
-import socket
 import sys
 import tempfile
 import time as _time
 
 from tools import fwload
 from tools.fwload import FIRMWARE, ROOT
+from tools.sim.links import SerialLink, TcpLink
+from tools.sim.script import SERVO_SETTINGS, SERVO_STATES, parse_script, replies_expected
 from tools.sim.servos import ServoBus
 
-LINE_GAP_MS = 50      # a typed line every 50 ms at most
-END_SETTLE_MS = 1000  # after the script: let the robot settle, then ask for status
+__all__ = ["ROOT", "Simulation", "SimEnd", "parse_script", "SERVO_SETTINGS", "SERVO_STATES",
+           "TcpLink", "SerialLink", "main"]
+
+LINE_GAP_MS = 50        # a typed line every 50 ms at most
+REPLY_WAIT_MS = 1000    # after the script: wait this long at most for the replies it is owed
+END_SETTLE_MS = 1250    # after the last motion (and 50 ms): the twin comes to rest, then the run ends
+NOT_MOVING_MS = 100     # `@wait done` with nothing moving this long after the reply: no wait
+WAIT_DONE_MS = 60000    # `@wait done` gives up after this long (with a warning)
+SCRIPT_TAIL_MS = 120000  # without --seconds: a script run ends this long after its last line
 _TICKS_PERIOD = 1 << 30
 _CLOCK_NAMES = ("ticks_ms", "ticks_us", "ticks_diff", "ticks_add", "sleep_ms", "sleep_us")
 RX28_SPEED_UNIT = 0.111 * 2 * math.pi / 60  # rad/s per moving/present speed unit (0.111 rpm)
 RX28_LOAD_UNIT = 3.7 / 1000                 # N m per present load unit (~0.1 % of 3.7 N m)
 VIDEO_FRAME_MS = 40                         # one video frame per control tick (25 fps)
-TCP_POLL_MS = 5                             # real-time mode: look at the socket this often
+LINK_POLL_MS = 5                            # real-time mode: look at the link this often
+MOVING_MODES = ("walk", "pose", "standup")  # the firmware's modes in which the robot moves
+DONE_WORDS = ("done", "reached")            # `@wait done`: a notice with one of these ends it
+REPL_MESSAGES = ("stopped: torque off, REPL free",)  # main.py's Ctrl-C line: not for the host
 
 
 class SimEnd(KeyboardInterrupt):
     """Raised inside the firmware's sleep when simulated time is up (like Ctrl-C)."""
 
 
-def parse_script(text):
-    """Command script -> list of actions; see the README for the directives."""
-    actions = []
-    for n, raw in enumerate(text.splitlines(), 1):
-        line = raw.strip()
-        if not line or line.startswith("#"):
-            continue
-        if not line.startswith("@"):
-            actions.append(("send", line.encode("ascii") + b"\r\n"))
-            continue
-        word, _, arg = line[1:].partition(" ")
-        arg = arg.strip()
-        if word == "wait" and arg == "done":
-            actions.append(("wait_done", None))
-        elif word == "wait":
-            actions.append(("wait", float(arg)))
-        elif word == "key":
-            if len(arg) != 1:
-                raise ValueError("line %d: @key takes one character" % n)
-            actions.append(("send", arg.encode("ascii")))
-        elif word == "raw":
-            actions.append(("send", bytes.fromhex(arg)))
-        elif word in ("hold-calibration-pose", "release"):
-            actions.append((word, None))
-        elif word == "servo":
-            parts = arg.split()
-            if len(parts) != 3 or parts[1] not in SERVO_SETTINGS:
-                raise ValueError("line %d: @servo ID temperature C | voltage V | error BITS" % n)
-            actions.append(("servo", (int(parts[0]), parts[1], float(parts[2]))))
-        else:
-            raise ValueError("line %d: unknown directive @%s" % (n, word))
-    return actions
+class _FirmwareStdout:
+    """The firmware's print()s, forwarded line by line, without its REPL message."""
 
+    def __init__(self, out):
+        self.out, self.buf = out, ""
 
-SERVO_SETTINGS = ("temperature", "voltage", "error")
+    def write(self, text):
+        self.buf += text
+        while "\n" in self.buf:
+            line, _, self.buf = self.buf.partition("\n")
+            if line not in REPL_MESSAGES:
+                self.out.write("firmware: %s\n" % line)
+        return len(text)
+
+    def flush(self):
+        self.out.flush()
 
 
 class Simulation:
-    """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo)."""
+    """One run: the clock, the script, the servo bus and the body (kinematic or MuJoCo).
+
+    Hooks for tools built on top: `sync_hooks` (callables run after every SYNC WRITE, once the
+    sample is recorded) and `link` (a real-time client link, see tools/sim/links.py)."""
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
                  tcp=None, video=False, flash_dir=None, board=None, servo_baud=None,
-                 imu="mpu6050", view=None):
+                 imu="mpu6050", view=None, link=None):
         self.actions = list(actions)
         self.board_overrides = dict(board or {})  # board.py values changed for this run
         self.servo_baud = servo_baud  # bit rate the servos were set to (None: board.SERVO_BAUD)
         self.flash_dir = flash_dir  # the board's /flash (calib.json); None: a fresh empty one
-        self.link = tcp          # a TcpLink: run in real time, bytes to and from its client
+        self.link = link or tcp  # a real-time link (TcpLink, SerialLink): bytes to and from its client
         self.video = video       # record frames of the twin (offscreen GL)
         self.view = view         # a tools.sim.view.View: real time, drawn in MuJoCo's viewer
         self.recorder = None
+        self.sync_hooks = []     # called after every SYNC WRITE sample (e.g. a live view)
         self.wall0 = None
+        self.seconds = seconds
         self.cap_ms = None if seconds is None else int(seconds * 1000)
         self.physics = physics
         self.zero_error = zero_error
@@ -87,23 +85,34 @@ class Simulation:
         self.now_us = 0
         self.end_ms = None
         self.next_action_ms = 10000  # the script starts once the robot stands (or after 10 s)
-        self.last_reply = None
-        self.status_asked = False  # the closing `status` was sent
-        self.waiting_done = False
+        self.started = False         # the script's first action was taken
+        self.script_done_ms = None   # when the script's last action was taken
+        self.wait = None             # an `@wait done` in progress (see _start_wait)
         self.timer_due = {}
         self.bt_out = bytearray()
         self.notices = []
         self.replies = []
         self.reply_times = []  # simulated time (s) of each reply line
+        self.owed = 0          # reply lines the firmware owes for what the script sent
+        self.commands = []     # (simulated s, text) of every line and key the script sent
+        self.warnings = []
         self.samples = []
         self.de_violations = 0
         self.bus_log = bytearray()
-        self.status = {}
+        self.ctl = None        # the firmware's motion controller (live counters and mode)
         self.stopped = False
+        self.final_mode = None
+        self.cycles_cut = 0
+        self.status = {}       # the last `status` reply the script asked for, as key=value
         # The twin carries an MPU-6050 on the board's I2C (errors drawn from the seed); the
         # kinematic body has no IMU (the firmware runs open loop, as with --imu none).
         self.imu = imu
         self.imu_model = None
+
+    @property
+    def last_reply(self):
+        """The latest reply line (None before the first)."""
+        return self.replies[-1] if self.replies else None
 
     # ---- the simulated clock, installed into `time` for the firmware's compat module ----
 
@@ -157,19 +166,27 @@ class Simulation:
         self._check_events()
         if self.twin is not None:
             self.twin_step(now_ms)
-        if self.link is not None and now_ms % TCP_POLL_MS == 0:
+        if self.link is not None and now_ms % LINK_POLL_MS == 0:
             self._serve_link(now_ms)
         if self.view is not None and not self.view.frame(self, now_ms) and not self.stopped:
-            self.stopped = True  # the window was closed
-            raise SimEnd()
+            self._stop()  # the window was closed
         self._collect_bt(now_ms)
         self._run_script(now_ms)
-        if self.end_ms is not None and now_ms >= self.end_ms and not self.stopped:
-            self.stopped = True
-            raise SimEnd()
-        if self.cap_ms is not None and now_ms >= self.cap_ms and not self.stopped:
-            self.stopped = True
-            raise SimEnd()
+        if self.stopped:
+            return
+        if self.end_ms is not None and now_ms >= self.end_ms:
+            self._stop()
+        if self.cap_ms is not None and now_ms >= self.cap_ms:
+            if self.link is None and self.end_ms is None:
+                self._warn_still_moving("--seconds %g reached" % self.seconds)
+            self._stop()
+
+    def _stop(self):
+        self.stopped = True
+        self.final_mode = getattr(self.ctl, "mode", None)  # before main.py relaxes the robot
+        if self.final_mode == "walk":  # cycles of the walk cut short (no '! walk done' for them)
+            self.cycles_cut = getattr(getattr(self.ctl, "gait", None), "cycles_done", 0)
+        raise SimEnd()
 
     def _check_events(self):
         """The MAX485 direction pin must be high for every byte written to the servo UART."""
@@ -192,9 +209,8 @@ class Simulation:
         data = self.link.poll() if uart is not None else b""
         if data:
             uart.feed(data)
-        if self.link.closed and not self.stopped:
-            self.stopped = True
-            raise SimEnd()
+        if self.link.closed:
+            self._stop()
 
     def _collect_bt(self, now_ms):
         uart = self.machine.UART.instances.get(self.board.BT_UART)
@@ -210,28 +226,66 @@ class Simulation:
             text = line.decode("ascii", "replace")
             if text.startswith("!"):
                 self.notices.append((now_ms / 1000, text))
-                if text == "! standing" and self.next_action_ms > now_ms + 100:
-                    self.next_action_ms = now_ms + 100
+                if text == "! standing" and not self.started:
+                    self.next_action_ms = min(self.next_action_ms, now_ms + 100)  # stood up: start
                     if self.twin is not None:
                         self.twin.reset_metrics()  # slip and tilt count from standing on
-                if self.waiting_done and ("done" in text or "reached" in text or text == "! standing"
-                                          or text.startswith("! fault")):
-                    self.waiting_done = False
-                    self.next_action_ms = now_ms + LINE_GAP_MS
+                if self.wait is not None and self._ends_wait(text):
+                    self._end_wait(now_ms)
             else:
                 self.replies.append(text)
                 self.reply_times.append(now_ms / 1000)
-                self.last_reply = text
-                if self.waiting_done and text.startswith("err"):
-                    self.waiting_done = False  # the command was refused: nothing to wait for
-                    self.next_action_ms = now_ms + LINE_GAP_MS
                 if text.startswith("ok mode="):
                     self.status = dict(kv.split("=", 1) for kv in text[3:].split() if "=" in kv)
+                if self.wait is not None and len(self.replies) == self.wait["reply"]:
+                    self.wait["answered_ms"] = now_ms
+                    if text.startswith("err"):
+                        self._end_wait(now_ms)  # the command was refused: nothing to wait for
+
+    # ---- the script ---------------------------------------------------------------------
+
+    def _moving(self):
+        return self.ctl is not None and self.ctl.mode in MOVING_MODES
+
+    def _start_wait(self, name, now_ms):
+        """`@wait done` / `@wait ! TEXT`: until that notice comes for the line before it."""
+        self.wait = {"name": name, "reply": self.owed, "deadline": now_ms + WAIT_DONE_MS,
+                     "answered_ms": None}
+        if len(self.replies) >= self.owed:  # the line before was answered already
+            last = self.replies[self.owed - 1] if self.owed else ""
+            if last.startswith("err"):
+                self.wait = None
+            else:
+                self.wait["answered_ms"] = now_ms
+
+    def _ends_wait(self, notice):
+        if self.wait["answered_ms"] is None:
+            return False  # a notice from before the line's reply is not that line's
+        if notice.startswith("! fault"):
+            return True
+        name = self.wait["name"]
+        if name is not None:
+            return notice.startswith(name)
+        return any(w in notice for w in DONE_WORDS) or notice == "! standing"
+
+    def _end_wait(self, now_ms):
+        self.wait = None
+        self.next_action_ms = now_ms + LINE_GAP_MS
+
+    def _poll_wait(self, now_ms):
+        w = self.wait
+        if now_ms > w["deadline"]:
+            self.warnings.append("@wait %s gave up after %d s at %.2f s" % (
+                w["name"] or "done", WAIT_DONE_MS // 1000, now_ms / 1000))
+            self._end_wait(now_ms)
+        elif (w["answered_ms"] is not None and now_ms - w["answered_ms"] >= NOT_MOVING_MS
+              and not self._moving()):
+            self._end_wait(now_ms)  # answered and nothing moves: nothing to wait for
 
     def _run_script(self, now_ms):
-        if self.waiting_done and now_ms > self.done_deadline:
-            self.waiting_done = False
-        if self.waiting_done or now_ms < self.next_action_ms or self.end_ms is not None:
+        if self.wait is not None:
+            self._poll_wait(now_ms)
+        if self.wait is not None or now_ms < self.next_action_ms or self.end_ms is not None:
             return
         if self.link is not None and not self.actions:
             return  # real-time mode: the client decides when the run ends
@@ -239,24 +293,22 @@ class Simulation:
         if uart is None:
             return
         if not self.actions:
-            if not self.status_asked:
-                self.status_asked = True
-                self.next_action_ms = now_ms + END_SETTLE_MS
-                self.actions.append(("send", b"status\r\n"))
-                return
-            self.end_ms = now_ms + 200
+            self._script_over(now_ms)
             return
         kind, arg = self.actions.pop(0)
+        if not self.started:
+            self.started = True
+            self.owed = len(self.replies)  # main.py's own reply to its boot `torque on`
         self.next_action_ms = now_ms + LINE_GAP_MS
-        if kind == "send":
-            self.last_reply = None
+        if kind in ("send", "key", "raw"):
+            self.owed += replies_expected(kind, arg)
+            if kind != "raw":
+                self.commands.append((now_ms / 1000, arg.decode("ascii").strip()))
             uart.feed(arg)
         elif kind == "wait":
             self.next_action_ms = now_ms + int(arg * 1000)
         elif kind == "wait_done":
-            # nothing to wait for when the command was refused
-            self.waiting_done = not (self.last_reply or "").startswith("err")
-            self.done_deadline = now_ms + 60000
+            self._start_wait(arg, now_ms)
         elif kind == "hold-calibration-pose":
             self.bus.hold_pose = dict(zip(self.bus.ids, self.bus.true_centres()))
             for s in self.bus.servos.values():
@@ -266,15 +318,53 @@ class Simulation:
         elif kind == "release":
             self.bus.hold_pose = None
         elif kind == "servo":
-            sid, what, value = arg
-            s = self.bus.servos.get(sid)
-            if s is not None:
-                if what == "temperature":
-                    s.t[43] = int(value)
-                elif what == "voltage":
-                    s.t[42] = int(round(value * 10))
-                else:
-                    s.forced_error = int(value)
+            self._set_servo(*arg)
+
+    def _set_servo(self, sid, what, value):
+        s = self.bus.servos.get(sid)
+        if s is None:
+            return
+        if what == "temperature":
+            s.t[43] = int(value)
+        elif what == "voltage":
+            s.t[42] = int(round(value * 10))
+        elif what == "error":
+            s.forced_error = int(value)
+        else:
+            s.silent = what == "silent"
+
+    def _script_over(self, now_ms):
+        """After the last action: the replies it is owed, then the end of the last motion."""
+        if self.script_done_ms is None:
+            self.script_done_ms = now_ms
+        since = now_ms - self.script_done_ms
+        if len(self.replies) < self.owed and since < REPLY_WAIT_MS:
+            return
+        if self._moving():
+            if self.cap_ms is None and since >= SCRIPT_TAIL_MS:
+                self._warn_still_moving("%d s after the script's last line" % (SCRIPT_TAIL_MS // 1000))
+                self.end_ms = now_ms
+            return
+        self.end_ms = now_ms + END_SETTLE_MS
+
+    def _warn_still_moving(self, why):
+        """The run ends early: say what was still going on."""
+        if self._moving():
+            ctl = self.ctl
+            gait = getattr(ctl, "gait", None)
+            text = "%s while the robot was still moving: mode %s" % (why, ctl.mode)
+            if ctl.mode == "walk" and gait is not None:
+                text += " (gait %s, %s cycles done)" % (getattr(gait, "name", "?"),
+                                                       getattr(gait, "cycles_done", "?"))
+            last = next((c for _, c in reversed(self.commands)
+                         if c.split(" ")[0].lower() in ("walk", "pose", "stand", "torque")
+                         or len(c) == 1), None)
+            if last is not None:
+                text += ", last motion command %r" % last
+            self.warnings.append(text)
+        elif self.actions or self.wait is not None:
+            self.warnings.append("%s before the script's end (%d actions left)" % (
+                why, len(self.actions) + (self.wait is not None)))
 
     # ---- the body ---------------------------------------------------------------------
 
@@ -309,6 +399,8 @@ class Simulation:
             extra = {}
         self.samples.append({"t": t, "pos_cm": pos, "rpy": rpy, "feet_m": feet,
                              "units": self._goal_units(), **extra})
+        for hook in self.sync_hooks:
+            hook(self)
 
     # ---- the MuJoCo twin ---------------------------------------------------------------
 
@@ -365,8 +457,10 @@ class Simulation:
         try:
             # The firmware's own modules are imported fresh (bound to the simulated clock) and
             # whatever the caller had imported under those names is put back afterwards.
-            with fwload.isolated("machine", "board", "ik", "robot_config", board=True) as mods:
-                self._run_main(*mods)
+            names = ("machine", "board", "ik", "robot_config", "controller")
+            with fwload.isolated(*names, board=True) as mods:
+                with contextlib.redirect_stdout(_FirmwareStdout(sys.stdout)):
+                    self._run_main(*mods)
         finally:
             for n in _CLOCK_NAMES:
                 if n in saved_time:
@@ -375,7 +469,7 @@ class Simulation:
                     delattr(_time, n)
         return self.metrics()
 
-    def _run_main(self, machine, board, ik, robot_config):
+    def _run_main(self, machine, board, ik, robot_config, controller):
         """Wire the simulated bus and body to the stub machine, then run firmware/main.py."""
         for name, value in self.board_overrides.items():
             if not hasattr(board, name):
@@ -384,6 +478,7 @@ class Simulation:
         machine.reset_stub()
         self.machine, self.board = machine, board
         self.de_level = 0
+        self._watch_controller(controller.Controller)
         cfg = robot_config.RobotConfig()
         self.bus = bus = ServoBus(cfg.servo_ids, cfg.centres, self.zero_error, self.seed)
         bus.set_baud(self.servo_baud or board.SERVO_BAUD)
@@ -430,9 +525,20 @@ class Simulation:
         machine.UART = orig_uart
         self._check_events()
         self._collect_bt(self.now_us // 1000)
-        if not self.samples:  # stopped before the first SYNC WRITE (a TCP client left early)
+        if not self.samples:  # stopped before the first SYNC WRITE (a client left early)
             self.on_sync()
         self.wall_seconds = _time.perf_counter() - wall0
+
+    def _watch_controller(self, cls):
+        """Keep the controller main.py makes: its live counters and mode are the run's truth.
+        (The class is this run's fresh import, so patching it touches nothing else.)"""
+        init = cls.__init__
+
+        def watched_init(ctl, *a, **kw):
+            init(ctl, *a, **kw)
+            self.ctl = ctl
+
+        cls.__init__ = watched_init
 
     def metrics(self):
         s0, s1 = self.samples[0], self.samples[-1]
@@ -443,11 +549,14 @@ class Simulation:
         dy = (s1["pos_cm"][1] - start["pos_cm"][1]) / 100
         yaw0 = start["rpy"][2]
         lateral = -math.sin(yaw0) * dx + math.cos(yaw0) * dy
+        ctl = self.ctl
         m = {
             "physics": self.physics,
             "sim_seconds": round(self.now_us / 1e6, 6),
-            "ticks": int(self.status.get("ticks", 0)),
-            "overruns": int(self.status.get("overruns", 0)),
+            "ticks": getattr(ctl, "ticks", 0),
+            "overruns": getattr(ctl, "overruns", 0),
+            "mode": self.final_mode if self.stopped else getattr(ctl, "mode", None),
+            "bus_us": getattr(getattr(ctl, "out", None), "bus_us", None),
             "frames_sent": self.bus.sync_writes,
             "frames_rejected": self.bus.frames_rejected,
             "de_violations": self.de_violations,
@@ -455,9 +564,12 @@ class Simulation:
             "heading_deg": math.degrees(s1["rpy"][2] - yaw0),
             "lateral_m": lateral,
             "final_rpy_deg": [math.degrees(v) for v in (s1["rpy"][0], s1["rpy"][1], s1["rpy"][2] - yaw0)],
-            "cycles": sum(int(t.split("done: ")[1].split()[0]) for _, t in self.notices if "walk done: " in t),
+            "cycles": self.cycles_cut + sum(int(t.split("done: ")[1].split()[0])
+                                            for _, t in self.notices if "walk done: " in t),
             "replies": list(self.replies),
             "notices": [t for _, t in self.notices],
+            "commands": [[round(t, 3), c] for t, c in self.commands],
+            "warnings": list(self.warnings),
             "servo_zero_error": self.zero_error,
             "seed": self.seed,
         }
@@ -471,53 +583,6 @@ def _signed_units(v):
     """RX-28 speed/load word: magnitude 0..1023, bit 10 set for the CW direction (v < 0)."""
     mag = min(1023, int(round(abs(v))))
     return mag | 1024 if v < 0 and mag else mag
-
-
-class TcpLink:
-    """A TCP socket on 127.0.0.1 standing in for the Bluetooth link: one client, then done."""
-
-    def __init__(self, port):
-        self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
-        self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.server.bind(("127.0.0.1", port))
-        self.server.listen(1)
-        self.server.setblocking(False)
-        self.port = self.server.getsockname()[1]
-        self.client = None
-        self.closed = False  # the client came and went
-
-    def poll(self):
-        """Bytes the client sent since the last call (b'' if none); accepts the client first."""
-        if self.client is None:
-            if self.closed:
-                return b""
-            try:
-                self.client, _ = self.server.accept()
-            except BlockingIOError:
-                return b""
-            self.client.setblocking(False)
-        try:
-            data = self.client.recv(4096)
-        except BlockingIOError:
-            return b""
-        except OSError:
-            data = b""
-        if not data:
-            self.close()
-        return data
-
-    def send(self, data):
-        if self.client is not None and data:
-            try:
-                self.client.sendall(data)
-            except OSError:
-                self.close()
-
-    def close(self):
-        if self.client is not None:
-            self.client.close()
-            self.client = None
-        self.closed = True
 
 
 def write_outputs(sim, metrics, args):
@@ -554,6 +619,8 @@ def summary(m):
         text += ("\nphysics: %s, body height %.1f cm, foot slip %.3f m, roll/pitch rms %.2f/%.2f deg"
                  % ("FELL" if m["fell"] else "no fall", m["body_height_m"] * 100, m["foot_slip_m"],
                     m["roll_rms_deg"], m["pitch_rms_deg"]))
+    for w in m.get("warnings", ()):
+        text += "\nwarning: " + w
     return text
 
 
@@ -571,7 +638,7 @@ def gl_problem():
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.sim", description=__doc__)
-    ap.add_argument("--commands", help="command script, or - for stdin (optional with --tcp)")
+    ap.add_argument("--commands", help="command script, or - for stdin (optional with --tcp/--serial)")
     ap.add_argument("--seconds", type=float, help="cap on simulated time")
     ap.add_argument("--physics", choices=("none", "mujoco"), default="none")
     ap.add_argument("--servo-zero-error", type=int, default=0, metavar="UNITS",
@@ -590,16 +657,22 @@ def main(argv=None):
     ap.add_argument("--bus-log", help="write the raw servo bus bytes here")
     ap.add_argument("--bt-log", help="write what the firmware sent back here")
     ap.add_argument("--out", help="write plots (PNG) into this folder")
-    ap.add_argument("--tcp", type=int, metavar="PORT",
-                    help="real time: serve the Bluetooth UART on 127.0.0.1:PORT (0 = any free port) "
-                         "until the client disconnects or --seconds")
+    live = ap.add_mutually_exclusive_group()
+    live.add_argument("--tcp", type=int, metavar="PORT",
+                      help="real time: serve the Bluetooth UART on 127.0.0.1:PORT (0 = any free port) "
+                           "until the client disconnects or --seconds")
+    live.add_argument("--serial", metavar="PORT",
+                      help="real time: serve the Bluetooth UART on a serial port (e.g. /dev/rfcomm0, "
+                           "COM5) until the port goes away, Ctrl-C or --seconds")
+    ap.add_argument("--serial-baud", type=int, default=9600, metavar="BAUD",
+                    help="with --serial: the port's baud rate (default 9600, as the HC-05)")
     ap.add_argument("--view", action="store_true",
                     help="watch the MuJoCo twin live in MuJoCo's viewer, in real time (needs a display)")
     ap.add_argument("--video", metavar="FILE.gif",
                     help="record the MuJoCo twin (offscreen EGL/OSMesa) as an animated GIF")
     args = ap.parse_args(argv)
-    if args.commands is None and args.tcp is None:
-        ap.error("--commands is required (unless --tcp)")
+    if args.commands is None and args.tcp is None and args.serial is None:
+        ap.error("--commands is required (unless --tcp or --serial)")
     if args.video and (args.physics != "mujoco" or not args.video.lower().endswith(".gif")):
         ap.error("--video needs --physics mujoco and a .gif file name")
     view = None
@@ -625,10 +698,6 @@ def main(argv=None):
             actions = parse_script(text)
         except ValueError as e:
             ap.error(str(e))
-    link = None
-    if args.tcp is not None:
-        link = TcpLink(args.tcp)
-        print("listening on 127.0.0.1:%d (real time)" % link.port, flush=True)
     board = {}
     for item in args.board_set:
         name, _, value = item.partition("=")
@@ -636,9 +705,20 @@ def main(argv=None):
             board[name] = int(value)
         except ValueError:
             ap.error("--board-set takes NAME=INTEGER, got %r" % item)
+    link = None
+    if args.tcp is not None:
+        link = TcpLink(args.tcp)
+        print("listening on %s (real time)" % link.where, flush=True)
+    elif args.serial is not None:
+        try:
+            link = SerialLink(args.serial, args.serial_baud)
+        except Exception as e:  # noqa: BLE001 - pyserial raises its own and OS errors
+            print("error: cannot open serial port %s: %s" % (args.serial, e), file=sys.stderr)
+            return 2
+        print("serving %s (real time)" % link.where, flush=True)
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
-                     tcp=link, video=bool(args.video), flash_dir=args.flash, board=board,
-                     servo_baud=args.servo_baud, imu=args.imu, view=view)
+                     video=bool(args.video), flash_dir=args.flash, board=board,
+                     servo_baud=args.servo_baud, imu=args.imu, view=view, link=link)
     try:
         metrics = sim.run()
     finally:

@@ -54,6 +54,7 @@ class SimServo:
         self.true_centre = true_centre
         self.forced_error = 0  # error bits a test or script imposes (e.g. overload)
         self.keep_baud = False  # a test or script: this servo misses writes to its baud register
+        self.silent = False     # cut off the bus (`@servo ID silent`): it hears and says nothing
         self.goal = None  # last goal position received
         self.registered = None
 
@@ -250,7 +251,7 @@ class ServoBus:
         return reply
 
     def _hear(self, s):
-        return self._bps is None or hears(s.t[BAUD], self._bps)
+        return not s.silent and (self._bps is None or hears(s.t[BAUD], self._bps))
 
     def _refresh(self, s):
         if self.physics is not None and self.hold_pose is None:

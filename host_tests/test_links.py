@@ -1,0 +1,101 @@
+"""Real-time links: boot notices kept for a late TCP client, the firmware served on a serial port (pty)."""
+import os
+import select
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+
+from tools.sim.links import TcpLink
+from tools.sim.runner import ROOT, Simulation, parse_script
+
+WALK = "walk 2.5 0 0 3 30 1"
+BOOT = sorted([b"! torque on, standing up", b"! standing",
+               b"! warning: no calibration file calib.json: defaults kept"])
+
+
+def read_lines(read, until, limit_s=30):
+    """Lines (bytes, no CR LF) from read() until one starts with `until`; wall limit as a guard."""
+    buf, lines, t_end = b"", [], time.monotonic() + limit_s
+    while time.monotonic() < t_end:
+        chunk = read()
+        if chunk is None:
+            continue
+        if not chunk:
+            break
+        buf += chunk
+        while b"\r\n" in buf:
+            line, _, buf = buf.partition(b"\r\n")
+            lines.append(line)
+            if line.startswith(until):
+                return lines
+    raise AssertionError("no line starting with %r in %r" % (until, lines))
+
+
+def test_boot_notices_reach_a_late_tcp_client():
+    link = TcpLink(0)
+    sim = Simulation([], seconds=20, link=link)
+    runner = threading.Thread(target=sim.run, daemon=True)
+    runner.start()
+    t_end = time.monotonic() + 30
+    while "! standing" not in [n for _, n in sim.notices] and time.monotonic() < t_end:
+        time.sleep(0.05)  # the robot stands up with nobody connected
+    assert "! standing" in [n for _, n in sim.notices]
+    with socket.create_connection(("127.0.0.1", link.port), timeout=10) as s:
+        s.settimeout(10)
+        s.sendall(b"status\r\n")
+        lines = read_lines(lambda: s.recv(4096), b"ok mode=")
+    runner.join(30)
+    assert not runner.is_alive()
+    assert sorted(lines[:3]) == BOOT and len(lines) == 4
+
+
+def test_serial_port_served_in_real_time():
+    """The runner on one end of a pty; this test types on the other end, as a phone would."""
+    pytest.importorskip("serial")
+    # The 1-cycle walk's length in simulated time (the run is deterministic).
+    ref = Simulation(parse_script(WALK + "\n@wait done\n"))
+    ref.run()
+    t_ok = next(t for t, r in zip(ref.reply_times, ref.replies) if r.startswith("ok walk"))
+    walk_s = next(t for t, n in ref.notices if n.startswith("! walk done")) - t_ok
+    master, slave = os.openpty()
+    proc = subprocess.Popen([sys.executable, "-m", "tools.sim", "--serial", os.ttyname(slave),
+                             "--seconds", "60"], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().startswith("serving %s at 9600 baud" % os.ttyname(slave))
+
+        def read():
+            ready, _, _ = select.select([master], [], [], 0.5)
+            return os.read(master, 4096) if ready else None
+
+        time.sleep(2)  # the robot boots meanwhile; nothing has been typed yet
+        sent = time.monotonic()
+        os.write(master, b"status\r\n")
+        lines = read_lines(read, b"ok mode=")
+        answered = time.monotonic() - sent
+        # kept until the port's first byte arrived (`! standing` may still be to come)
+        assert set(lines[:-1]) <= set(BOOT) and len(lines) >= 3, lines
+        if b"! standing" not in lines:
+            read_lines(read, b"! standing")
+        os.write(master, WALK.encode() + b"\r\n")
+        lines = read_lines(read, b"ok walk")
+        t0 = time.monotonic()
+        lines = read_lines(read, b"! walk done")
+        walked = time.monotonic() - t0
+        os.close(master)  # the phone goes away: the runner stops
+        master = None
+        out, err = proc.communicate(timeout=30)
+    finally:
+        if master is not None:
+            os.close(master)
+        os.close(slave)
+        proc.kill()
+    assert proc.returncode == 0, err
+    assert answered < 1.0, "status answered after %.2f s" % answered
+    assert lines[-1] == b"! walk done: 1 cycle"
+    assert walk_s * 0.9 <= walked <= walk_s + 1.0, (walked, walk_s)  # on the wall clock
+    assert "REPL" not in out and "sim " in out
