@@ -41,7 +41,7 @@ class SimEnd(KeyboardInterrupt):
 
 
 class _FirmwareStdout:
-    """The firmware's print()s, forwarded line by line, without its REPL message."""
+    """stdout during a run, passed on line by line without the firmware's REPL message."""
 
     def __init__(self, out):
         self.out, self.buf = out, ""
@@ -51,7 +51,7 @@ class _FirmwareStdout:
         while "\n" in self.buf:
             line, _, self.buf = self.buf.partition("\n")
             if line not in REPL_MESSAGES:
-                self.out.write("firmware: %s\n" % line)
+                self.out.write(line + "\n")
         return len(text)
 
     def flush(self):
