@@ -42,7 +42,7 @@ def test_wait_done_is_not_ended_by_late_errs_to_earlier_lines():
 
 def test_wait_done_returns_at_once_when_the_line_was_refused_or_nothing_moves():
     sim, m = run("walk 9 0 0\n@wait done\nstand\n@wait done\nstatus\n")
-    assert m["replies"][1] == "err x must be -6..6 cm"
+    assert m["replies"][0] == "err x must be -6..6 cm"
     assert m["warnings"] == [] and m["sim_seconds"] < 5
 
 
