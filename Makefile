@@ -8,7 +8,7 @@ STAMP := .venv/.setup-stamp
 # test skips and says why.
 SYSTEM_PACKAGES := xvfb libgl1-mesa-dri libglx-mesa0 libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 libxext6
 
-.PHONY: setup system-packages test sim bench bench-tick bench-speed clean
+.PHONY: setup system-packages test sim bench bench-tick bench-speed bench-ram clean
 
 setup: $(STAMP) node_modules/.package-lock.json system-packages
 
@@ -47,6 +47,9 @@ bench-tick: setup
 
 bench-speed: setup
 	$(PY) -m tools.bench_speed
+
+bench-ram: setup
+	$(PY) -m tools.bench_ram
 
 clean:
 	rm -rf .venv node_modules out

@@ -1,4 +1,5 @@
 """Run code under real MicroPython (WebAssembly build, via Node) with firmware/ and tools/stubs/ loaded."""
+import base64
 import json
 import os
 import shutil
@@ -32,12 +33,14 @@ def _py_files(host_dir, vm_dir):
     return files
 
 
-def run(code, files=None, extra_dirs=None, heapsize=None, timeout=120):
+def run(code, files=None, extra_dirs=None, heapsize=None, timeout=120, binfiles=None):
     """Run `code` in a fresh MicroPython VM.
 
     firmware/*.py is at /fw and tools/stubs/*.py at /stubs, both on sys.path.
     extra_dirs: {vm_dir: host_dir}, loaded the same way and put on sys.path *before* /fw and /stubs.
-    files: {vm_path: text}, written last (so they can replace loaded files).
+    files: {vm_path: text}, written last (so they can replace loaded files); binfiles: {vm_path: bytes}.
+    code: a string, or a list of strings run one after another, each from the top level (the
+    VM's collector frees only there: a gc.collect() takes effect before the next one starts).
     """
     if not available():
         raise RuntimeError(SETUP_HINT)
@@ -47,7 +50,10 @@ def run(code, files=None, extra_dirs=None, heapsize=None, timeout=120):
     for vm_dir, host_dir in dirs.items():
         vm_files.update(_py_files(host_dir, vm_dir.rstrip("/")))
     vm_files.update(files or {})
-    job = {"files": vm_files, "sys_path": list(dirs), "code": code}
+    job = {"files": vm_files, "sys_path": list(dirs)}
+    job["codes" if isinstance(code, (list, tuple)) else "code"] = list(code) if isinstance(code, (list, tuple)) else code
+    if binfiles:
+        job["binfiles"] = {k: base64.b64encode(v).decode("ascii") for k, v in binfiles.items()}
     if heapsize:
         job["heapsize"] = heapsize
     try:

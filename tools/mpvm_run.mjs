@@ -1,5 +1,8 @@
 // Runs one job under MicroPython (WebAssembly): JSON job on stdin -> JSON result on stdout.
-// Job: {"files": {vm_path: text}, "sys_path": [dir, ...], "code": str, "heapsize": bytes}
+// Job: {"files": {vm_path: text}, "binfiles": {vm_path: base64}, "sys_path": [dir, ...],
+//       "code": str or "codes": [str, ...] (run one after another, each from the top level), "heapsize": bytes}
+// The collector of this build only frees at the top level: gc.collect() inside one chunk takes
+// effect before the next chunk starts (what tools/bench_ram.py relies on).
 // Result: {"ok": bool, "stdout": str, "stderr": str, "error": traceback text or null}
 let loadMicroPython;
 try {
@@ -35,11 +38,15 @@ for (const [path, text] of Object.entries(job.files || {})) {
   mkdirs(path.slice(0, path.lastIndexOf("/")));
   mp.FS.writeFile(path, text);
 }
+for (const [path, b64] of Object.entries(job.binfiles || {})) {
+  mkdirs(path.slice(0, path.lastIndexOf("/")));
+  mp.FS.writeFile(path, Buffer.from(b64, "base64"));
+}
 
 let error = null;
 try {
   mp.runPython(`import sys\nsys.path[0:0] = ${JSON.stringify(sysPath)}\ndel sys`);
-  mp.runPython(job.code);
+  for (const code of job.codes || [job.code]) mp.runPython(code);
 } catch (e) {
   if (e.name !== "PythonError") throw e; // harness failure: non-zero exit
   error = e.message;

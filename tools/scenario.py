@@ -4,6 +4,8 @@ Used by the differential tests (CPython vs the MicroPython VM must give byte-ide
 frames and reply lines) and by the tick benchmark (heap bytes and VM time per tick)."""
 import gc
 
+import health
+import rx28
 import rx28_bus
 from compat import ticks_us, ticks_diff
 from controller import Controller
@@ -58,6 +60,40 @@ class RecordingUART:
         return None
 
 
+class ServoUART(RecordingUART):
+    """Counts frames and answers every READ of the health registers like a well RX-28 (14.8 V,
+    35 C, no load), from prebuilt replies: it allocates nothing per call."""
+
+    def __init__(self):
+        RecordingUART.__init__(self, False)
+        self.replies = {}
+        for sid in range(1, 13):
+            r = bytearray([0xFF, 0xFF, sid, 6, 0, 0, 0, 148, 35, 0])
+            r[9] = rx28.checksum(r, 2, 9)
+            self.replies[sid] = bytes(r)
+        self.reply = b""
+        self.pos = 0
+
+    def write(self, buf):
+        self.count += 1
+        if len(buf) == 8 and buf[4] == rx28.READ and buf[5] == health.HEALTH_ADDR:
+            self.reply = self.replies.get(buf[2], b"")
+            self.pos = 0
+        return len(buf)
+
+    def any(self):
+        return len(self.reply) - self.pos
+
+    def readinto(self, buf):
+        k = len(self.reply) - self.pos
+        if k > len(buf):
+            k = len(buf)
+        for i in range(k):
+            buf[i] = self.reply[self.pos + i]
+        self.pos += k
+        return k
+
+
 class NullPin:
     def value(self, v=None):
         return 0
@@ -74,15 +110,19 @@ class FakeClock:
         return self.ms * 1000
 
 
-def make(keep_frames=True, hz=25):
-    """A controller and its phone layer, standing up, on a fake clock with recording bus and replies."""
+def make(keep_frames=True, hz=25, with_health=False):
+    """A controller and its phone layer, standing up, on a fake clock with recording bus and replies.
+
+    with_health: the per-tick health READ on, as main.py builds it, with servos that answer."""
     cfg = RobotConfig()
     cfg.tick_hz = hz
     clock = FakeClock()
-    uart = RecordingUART(keep_frames)
+    uart = ServoUART() if with_health else RecordingUART(keep_frames)
     bus = rx28_bus.Bus(uart, NullPin(), cfg.servo_baud)
     replies = []
     ctl = Controller(cfg, bus, replies.append, clock.now, clock.us)
+    if with_health:
+        ctl.health = health.HealthMonitor(cfg, bus)
     phone = Phone(ctl, replies.append)
     phone.command("torque", ("on",))
     return ctl, phone, clock, uart, replies
@@ -117,11 +157,12 @@ def hexlify(b):
 
 
 def bench_tick(name, hz=25, ticks=250, warmup=100):
-    """Heap bytes and clock microseconds per control tick while doing BENCH[name].
+    """Heap bytes and clock microseconds per control tick while doing BENCH[name], the
+    controller built as main.py builds it (health read on).
 
     The collector is paused while measuring, so gc.mem_alloc() differences count every
     byte the ticks allocate; command parsing between ticks is not counted."""
-    ctl, phone, clock, uart, replies = make(keep_frames=False, hz=hz)
+    ctl, phone, clock, uart, replies = make(keep_frames=False, hz=hz, with_health=True)
     advance(ctl, phone, clock, 2.7)
     phone.timeout_ms = 0  # no deadman: the scenario runs without input
     commands = BENCH[name]
