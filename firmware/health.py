@@ -61,13 +61,17 @@ def scan(ping, ids=None):
 class HealthMonitor:
     """Health of the 12 servos from one short READ per call of poll_one(); pure logic, bus injected.
 
-    bus: a callable read(sid, addr, count) -> (code, bytes-like or None, error byte) with rx28
-    result codes, or an rx28_bus.Bus (adapted by bus_reader). Values are None until a servo answers.
+    bus: an rx28_bus.Bus, read split in two so that the tick never waits on the bus: poll_one()
+    records the reply to the request it sent the call before (it arrived in between), then asks
+    the next servo. Or a callable read(sid, addr, count) -> (code, bytes-like or None, error
+    byte) with rx28 result codes, answered at once. Values are None until a servo answers.
     """
 
     def __init__(self, cfg, bus, min_voltage=11.0, max_temperature=70, shutdown_mask=SHUTDOWN_DEFAULT):
         self.ids = list(cfg.servo_ids)
+        self.bus = None if callable(bus) else bus
         self.read = bus if callable(bus) else bus_reader(bus)
+        self._asked = -1  # index of the servo whose reply the bus is holding, -1: none
         self.config_error = self.set_limits(min_voltage, max_temperature)
         if self.config_error:
             self.set_limits(11.0, 70)
@@ -112,16 +116,31 @@ class HealthMonitor:
         return -1
 
     def poll_one(self):
-        """READ 4 bytes from address 40 of the next servo (round-robin) and record it -> its id."""
+        """READ 4 bytes from address 40 of the next servo (round-robin) -> its id. Over a Bus the
+        reply is recorded at the next call; a servo that stays silent costs one look per call."""
         n = self.next
         self.next = (n + 1) % len(self.ids)
         sid = self.ids[n]
-        try:
-            code, data, err = self.read(sid, HEALTH_ADDR, HEALTH_COUNT)
-        except Exception:  # noqa: BLE001 - a raising bus counts as a miss, never stops the tick
-            code, data, err = -1, None, 0
-        self._record(n, code, data, err)
         self.polls += 1
+        bus = self.bus
+        if bus is None:
+            try:
+                code, data, err = self.read(sid, HEALTH_ADDR, HEALTH_COUNT)
+            except Exception:  # noqa: BLE001 - a raising bus counts as a miss, never stops the tick
+                code, data, err = -1, None, 0
+            self._record(n, code, data, err)
+            return sid
+        asked = self._asked
+        self._asked = -1
+        try:
+            if asked >= 0:
+                code = bus.collect()
+                if code is not None:  # None: a command used the bus in between, no verdict
+                    self._record(asked, code, bus.params if code in _NO_ERROR else None, bus.last_error)
+            if bus.request(sid, HEALTH_ADDR, HEALTH_COUNT):
+                self._asked = n
+        except Exception:  # noqa: BLE001 - a raising bus counts as a miss, never stops the tick
+            self._record(n, -1, None, 0)
         return sid
 
     def record(self, sid, code, data, err):

@@ -87,8 +87,9 @@ class LegKinematics:
         span = self._far2 - self._near2
         self._kscale = 256 * _KNEE_STEPS / span  # index in 1/256 steps
         self._kbase = int(self._near2 * self._kscale)
-        beta = array("i", [0] * (_KNEE_STEPS + 2))
-        knee = array("i", [0] * (_KNEE_STEPS + 2))
+        # 16-bit entries (angles in [0, pi] are 0..39300), filled in place: no 4 KB list first.
+        beta = array("H", range(_KNEE_STEPS + 2))
+        knee = array("H", range(_KNEE_STEPS + 2))
         g = _UNITS_PER_RAD * _FIX
         for i in range(_KNEE_STEPS + 2):
             c2 = self._near2 + span * i / _KNEE_STEPS

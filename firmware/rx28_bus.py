@@ -9,6 +9,20 @@ _TIMEOUT_RESULT = (TIMEOUT, 0, 0)
 _BAD_ARG_RESULT = (BAD_ARG, 0, 0)
 
 
+def _echo_end(rx, got, frame, n):
+    """Index just past our own frame[:n] coming back at the start of rx[:got] (after glitch
+    bytes from the driver switching), else 0."""
+    e = 0
+    while e < got and rx[e] != 0xFF:
+        e += 1
+    if got - e < n:
+        return 0
+    for i in range(n):
+        if rx[e + i] != frame[i]:
+            return 0
+    return e + n
+
+
 class Bus:
     """Half-duplex RS-485 servo bus; the UART and the direction pin are injected."""
 
@@ -22,6 +36,9 @@ class Bus:
         self.rx = bytearray(2 * MAX_PACKET)  # room for our own echo plus the longest reply
         self._rxmv = memoryview(self.rx)
         self.params = bytearray(MAX_PACKET)
+        self._req = bytearray(8)  # the READ of request(): kept to tell its echo from a reply
+        self._pending = -1        # id whose reply collect() picks up, -1: none
+        self._pending_n = 0
         self._b1 = bytearray(1)
         self._b2 = bytearray(2)
         self.rx_len = 0  # bytes received by the last transact, the reply starting at rx_start
@@ -61,22 +78,57 @@ class Bus:
 
     def transact(self, frame, n, expected_id, nparams):
         """Send, then wait for expected_id's status with nparams params -> (code, error, nparams)."""
+        self._pending = -1  # a request()'s reply, if any, is drained away with the rest
         if expected_id == BROADCAST_ID or (n > 2 and frame[2] == BROADCAST_ID):
             return _NO_REPLY if self.send(frame, n) else _BAD_ARG_RESULT
         self.drain()
         if not self.send(frame, n):
             return _BAD_ARG_RESULT
         res = self._receive(frame, n, expected_id, nparams)
-        c = res[0]
+        self._count(res[0], res[1])
+        return res
+
+    def _count(self, c, err):
         if c == OK or c == SERVO_ERROR:
-            self.last_error = res[1]
+            self.last_error = err
         elif c == TIMEOUT:
             self.timeouts += 1
         elif c == WRONG_ID:
             self.wrong_ids += 1
         else:
             self.corrupt += 1
-        return res
+
+    def request(self, sid, addr, count):
+        """Send a READ and return at once (no waiting on the bus) -> False if refused.
+
+        The servo answers within its return delay plus the reply's wire time (about 2 ms at
+        57600 baud); collect() picks the reply up later, at the next control tick."""
+        n = build_read(self._req, sid, addr, count)
+        if not n:
+            return False
+        self.drain()
+        self.send(self._req, n)
+        self._pending = sid
+        self._pending_n = count
+        return True
+
+    def collect(self):
+        """Result code of the last request() from the bytes already received, params in
+        self.params; TIMEOUT when nothing came (a silent servo costs one look); None when no
+        request is pending (none made, or another transaction drained its reply)."""
+        sid = self._pending
+        if sid < 0:
+            return None
+        self._pending = -1
+        u, rx = self.uart, self.rx
+        got = (u.readinto(rx) or 0) if u.any() else 0
+        skip = _echo_end(rx, got, self._req, 8)
+        res = parse_status(rx, got, sid, self.params, skip)
+        c = res[0]
+        if (c == OK or c == SERVO_ERROR) and res[2] != self._pending_n:
+            c = CORRUPT
+        self._count(c, res[1])
+        return c
 
     def _receive(self, frame, n, sid, nparams):
         u = self.uart

@@ -2,6 +2,7 @@
 import pytest
 from hypothesis import given, strategies as st
 
+import health
 import rx28
 import rx28_bus
 from health import HealthMonitor, bus_reader, scan
@@ -317,6 +318,46 @@ def test_bus_reader_over_rx28_bus():
     mon.next = IDS.index(3)
     assert mon.poll_one() == 3 and mon.status(3)["temperature"] == 35
     assert bus_reader(bus)(1, 40, 4)[:2] == (rx28.TIMEOUT, None)
+
+
+class _CountingUart(_Uart):
+    """_Uart (echo on, servo 3 answers) that counts how often the bus looks for bytes."""
+
+    def __init__(self):
+        _Uart.__init__(self)
+        self.looks = 0
+
+    def any(self):
+        self.looks += 1
+        return _Uart.any(self)
+
+
+def test_split_read_never_waits_and_records_at_the_next_poll():
+    uart = _CountingUart()
+    bus = rx28_bus.Bus(uart, _Pin())
+    mon = HealthMonitor(RobotConfig(), bus)
+    mon.next = IDS.index(3)
+    assert mon.poll_one() == 3 and mon.status(3)["answered"] is None  # asked, not waited for
+    uart.looks = 0
+    nxt = mon.poll_one()  # records servo 3 (its echo skipped), asks the next, silent, servo
+    assert mon.status(3)["temperature"] == 35 and mon.status(3)["fault"] == "overload"
+    assert uart.looks <= 2  # one look for the reply, one drain: no busy-wait on the clock
+    for _ in range(health.MISS_LIMIT):
+        uart.looks = 0
+        mon.next = IDS.index(nxt)
+        mon.poll_one()  # the silent servo's verdict: a miss, for one look at the UART
+        assert uart.looks <= 2
+    assert mon.status(nxt)["misses"] == health.MISS_LIMIT and mon.status(nxt)["fault"] == "not answering"
+
+
+def test_a_command_between_polls_costs_no_miss():
+    bus = rx28_bus.Bus(_Uart(), _Pin())
+    mon = HealthMonitor(RobotConfig(), bus)
+    mon.next = IDS.index(3)
+    mon.poll_one()
+    assert bus.read_u8(3, rx28.PRESENT_TEMPERATURE)[0] != rx28.BAD_ARG  # drains the pending reply
+    mon.poll_one()
+    assert mon.status(3)["misses"] == 0 and mon.status(3)["answered"] is None
 
 
 def test_under_micropython():
