@@ -1,4 +1,6 @@
-"""Calibration and servo-health command handlers (calib, jog, set, teach, capture, ...) for the phone."""
+"""Calibration and servo-health command handlers (calib, jog, set, teach, capture, ...) for the phone.
+
+Loaded by the phone for one command and released after it (phone.ON_DEMAND): keep no state here."""
 import bt_cmd
 import calib_store
 import health
@@ -13,11 +15,11 @@ class Calibration:
     """Handlers for the phone's command table; they edit ctl.cfg and tell the motion controller
     through its public API (ctl.relax, move_servo, recalibrated raise controller.Refused)."""
 
-    def __init__(self, ctl, store_path=calib_store.DEFAULT_PATH):
+    def __init__(self, ctl, store_path=None):
         self.ctl = ctl
         self.cfg = ctl.cfg
         self.bus = ctl.bus
-        self.path = store_path
+        self.path = store_path or calib_store.DEFAULT_PATH
 
     def _still(self):
         """An err reply while the robot moves (calibration changes need it still), else None."""
@@ -162,3 +164,14 @@ class Calibration:
         if mon is None:
             return bt_cmd.err("health monitoring is off (no servo bus)")
         return bt_cmd.ok("; ".join(mon.report()))
+
+
+HANDLERS = {"calib": Calibration.calib, "set": Calibration.set, "jog": Calibration.jog,
+            "teach": Calibration.teach, "capture": Calibration.capture, "dir": Calibration.dir,
+            "limit": Calibration.limit, "save": Calibration.save, "revert": Calibration.revert,
+            "factory": Calibration.factory, "scan": Calibration.scan, "health": Calibration.health}
+
+
+def run(name, ctl, store_path, args):
+    """One command by name -> its reply line."""
+    return HANDLERS[name](Calibration(ctl, store_path), args)

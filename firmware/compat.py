@@ -1,4 +1,5 @@
-"""MicroPython/CPython compatibility: `const` and the `time.ticks_*` family."""
+"""MicroPython/CPython compatibility: `const`, the `time.ticks_*` family, the free heap, unload()."""
+import sys
 try:
     from micropython import const
 except ImportError:  # CPython without the stub
@@ -30,3 +31,16 @@ except ImportError:  # CPython: emulate the board's wrapping 30-bit tick counter
 
     def sleep_us(us):
         _time.sleep(us / 1000000)
+
+try:
+    from gc import mem_free
+except ImportError:  # CPython: no fixed heap to report
+    mem_free = None
+
+
+def unload(*names):
+    """Forget modules loaded on demand: once nothing else refers to them, their code and
+    tables are garbage (on the board, .mpy bytecode lives in the heap)."""
+    for n in names:
+        if n in sys.modules:
+            del sys.modules[n]

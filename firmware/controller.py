@@ -20,6 +20,7 @@ POSE = "pose"
 HOLD = "hold"          # frozen where it stood: estop, a tick fault or an unreachable target
 MANUAL = "manual"      # single servos moved by hand commands (set/jog); no IK
 MOVING = (WALK, POSE, STANDUP)
+TICK_FAILED = "tick failed"  # the fault latched by a failed tick (no heap needed to latch it)
 
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
 STANDUP_SECONDS = 2.5     # a limp femur folds ~1.7 rad from the stance: 1.5 s at that speed
@@ -164,11 +165,11 @@ class Controller(Ticker):
 
     def _halt(self):
         """Every foot stops where it is; no motion is running or queued."""
-        self.traj.stop()
         self.motion = None
         self._hurry = 1
         self.pending_walk = None
         self.continuous = False
+        self.traj.stop()
 
     def _freeze(self, why):
         """Hold the last valid pose, stop all motion, report once until 'stand' clears it."""
@@ -178,6 +179,20 @@ class Controller(Ticker):
             self.fault = why
             self.faults_reported += 1
             self.notify("fault: " + why + " (holding; send stand)")
+
+    def _hold(self, kind):
+        """After a tick failed with exception class `kind`: hold where it stands, allocating
+        nothing; the first such fault is latched and its notice made due (report_failure)."""
+        self.mode = HOLD
+        if self.fault is None:
+            self.fault = TICK_FAILED
+            self.faults_reported += 1
+            self.failed = kind
+        self._halt()
+
+    def _failure_notice(self, name):
+        if self.fault is TICK_FAILED:  # not cleared by 'stand' meanwhile
+            self.notify("fault: tick failed: " + name + " (holding; send stand)")
 
     def _motion_finished(self):
         m = self.motion

@@ -4,13 +4,21 @@ import machine
 import micropython
 
 import board
-import calib_store
 import health
 import rx28_bus
-from compat import ticks_ms, ticks_diff, sleep_ms
+from compat import ticks_ms, ticks_diff, sleep_ms, mem_free, unload
 from controller import Controller, HOLD, WALK, POSE
 from phone import Phone
 from robot_config import RobotConfig
+
+
+def load_calibration(cfg):
+    """calib.json into cfg -> (status, message); calib_store is released after it."""
+    import calib_store
+    try:
+        return calib_store.load(cfg)
+    finally:
+        unload("calib_store")
 
 
 def run():
@@ -38,7 +46,7 @@ def run():
     cfg = RobotConfig()
     cfg.tick_hz = board.TICK_HZ
     cfg.servo_baud = board.SERVO_BAUD
-    status, message = calib_store.load(cfg)
+    status, message = load_calibration(cfg)
     mon = health.HealthMonitor(cfg, bus, board.MIN_VOLTAGE, board.MAX_TEMPERATURE)
     ctl = Controller(cfg, bus, send_line, ticks_ms, health=mon)
     phone = Phone(ctl, send_line)
@@ -62,6 +70,7 @@ def run():
     rxv = memoryview(rx)
     last_rx = ticks_ms()
     last_gc_tick = 0
+    fed_tick = -1
     pressed = False
     try:
         while True:
@@ -74,11 +83,14 @@ def run():
             if button.value() and not pressed:
                 send_line(phone.command("stop", ()))
             pressed = button.value()
-            if wdt:
+            if wdt and ctl.ticks != fed_tick:
+                # Fed only while ticks advance: a wedged or stopped tick resets the board.
+                fed_tick = ctl.ticks
                 wdt.feed()
+            mode = ctl.mode
             leds[0].value((now // 500) & 1)
-            leds[1].value(ctl.mode in (WALK, POSE))
-            leds[2].value(ctl.mode == HOLD)
+            leds[1].value(mode == WALK or mode == POSE)  # `in (WALK, POSE)` builds a tuple
+            leds[2].value(mode == HOLD)
             leds[3].value(ticks_diff(now, last_rx) < 1000)
             if beep_until[0] and ticks_diff(now, beep_until[0]) > 0:
                 buzzer.value(0)
@@ -86,17 +98,22 @@ def run():
             if ctl.ticks - last_gc_tick >= cfg.tick_hz:
                 # Right after a tick, once a second: the collection never delays a tick.
                 last_gc_tick = ctl.ticks
+                low = mem_free() if mem_free else -1
                 gc.collect()
+                if mem_free:
+                    phone.heap_seen(mem_free(), low)
             sleep_ms(2)
     except KeyboardInterrupt:
         # Ctrl-C from mpremote or the REPL: park the robot and keep the watchdog fed from
         # the timer, so flashing over the REPL is not cut short by a reset.
+        status = phone.command("status", ())
         ctl.relax()
         if wdt:
             timer.init(mode=machine.Timer.PERIODIC, period=1000, callback=lambda t: wdt.feed())
         else:
             timer.deinit()
         print("stopped: torque off, REPL free")
+        return status
 
 
-run()
+last_status = run()  # after Ctrl-C the REPL (and tools/flash.py) can read the status, heap included

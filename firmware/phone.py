@@ -1,9 +1,7 @@
 """Phone layer: bytes -> bt_cmd reader -> the command table -> one reply per line; drive keys, deadman."""
 import bt_cmd
-import calib_store
 from bt_cmd import ok, err
-from calibration import Calibration
-from compat import ticks_diff
+from compat import ticks_diff, unload
 from controller import Refused, busy, WALK
 
 KEY_STEP = 2.5             # cm per drive key step
@@ -13,6 +11,10 @@ KEY_MAX_SPEED = 60.0       # cm/s at key speed q
 FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 20:
                            # at most one event per byte, plus 3 for held key bytes)
 LINE_DEADMAN = 10          # deadman of a walk from a typed line, in units of `timeout`
+# Rarely used commands: calibration.py (and calib_store.py) are loaded for each of them and
+# released after it, so their code is not on the heap while the robot walks.
+ON_DEMAND = ("calib", "set", "jog", "teach", "capture", "dir", "limit", "save", "revert",
+             "factory", "scan", "health")
 
 
 def _fmt(v):
@@ -26,7 +28,7 @@ class Phone:
     """What the phone talks to: feed() its bytes, poll() from the main loop. Commands go to the
     motion controller `ctl` through its public API; replies go out through send_line(str)."""
 
-    def __init__(self, ctl, send_line, calib_path=calib_store.DEFAULT_PATH):
+    def __init__(self, ctl, send_line, calib_path=None):
         self.ctl = ctl
         self.send_line = send_line
         self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 5)
@@ -35,17 +37,18 @@ class Phone:
         self.last_intent_ms = ctl.clock_ms()  # the last valid command line or drive key
         self.typed = False  # the walk under way was started or changed by a typed line
         self.errors = 0  # commands that raised (status adds the tick's errors)
-        cal = Calibration(ctl, calib_path)
+        self.heap_free = -1  # bytes free after main.py's last collection (-1: not known)
+        self.heap_low = -1   # the lowest free heap main.py saw since boot
+        self.calib_path = calib_path  # None: calib_store.DEFAULT_PATH
         # Every command the phone can send (bt_cmd.TABLE parses them) and its handler.
         self.handlers = {
             "walk": self.walk, "stop": self.stop, "stand": self.stand, "pose": self.pose,
             "speed": self.speed, "gait": self.gait, "timeout": self.timeout, "rate": self.rate,
             "status": self.status, "estop": self.estop, "relax": self.relax,
             "torque": self.torque, "help": self.help,
-            "calib": cal.calib, "set": cal.set, "jog": cal.jog, "teach": cal.teach,
-            "capture": cal.capture, "dir": cal.dir, "limit": cal.limit, "save": cal.save,
-            "revert": cal.revert, "factory": cal.factory, "scan": cal.scan, "health": cal.health,
         }
+        for name in ON_DEMAND:
+            self.handlers[name] = self._on_demand(name)
 
     # ---- bytes in, replies out --------------------------------------------------------
 
@@ -59,10 +62,11 @@ class Phone:
                 self._drain_events(now_ms)
 
     def poll(self, now_ms):
-        """Main-loop housekeeping: pending drive keys and the deadman."""
+        """Main-loop housekeeping: pending drive keys, a failed tick's notice, the deadman."""
         self.reader.poll(now_ms)
         self._drain_events(now_ms)
         ctl = self.ctl
+        ctl.report_failure()
         window = self.deadman_ms()
         if window and ctl.walking_on() and ticks_diff(now_ms, self.last_intent_ms) > window:
             ctl.stop(quick=True)
@@ -88,7 +92,10 @@ class Phone:
                     self.send_line(err(ev[1]))
             except Exception as e:  # noqa: BLE001 - a command must never kill the firmware
                 self.errors += 1
-                self.send_line(err("internal error: %s" % type(e).__name__))
+                try:
+                    self.send_line(err("internal error: %s" % type(e).__name__))
+                except Exception:  # noqa: BLE001 - no heap or no link: the reply is lost, not the loop
+                    pass
 
     def boot(self):
         """Torque on at power-up, said as a notice: it answers no line."""
@@ -104,6 +111,16 @@ class Phone:
             return handler(args)
         except Refused as e:
             return err(str(e))
+
+    def _on_demand(self, name):
+        """The handler of a calibration command: loads its module, runs it, releases it."""
+        def handler(a):
+            import calibration
+            try:
+                return calibration.run(name, self.ctl, self.calib_path, a)
+            finally:
+                unload("calibration", "calib_store")
+        return handler
 
     # ---- motion commands --------------------------------------------------------------
 
@@ -150,7 +167,14 @@ class Phone:
             c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
             c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
             _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
+            " heap_free=%d heap_low=%d" % (self.heap_free, self.heap_low) if self.heap_free >= 0 else "") + (
             " | fault: " + fault if fault else ""))
+
+    def heap_seen(self, free, low):
+        """From main.py at each collection: free after it, and just before it (the low point)."""
+        self.heap_free = free
+        if self.heap_low < 0 or low < self.heap_low:
+            self.heap_low = low
 
     def estop(self, a):
         self.ctl.estop()

@@ -26,7 +26,11 @@ FAKE_MPREMOTE = textwrap.dedent("""\
         commands.append([]) if arg == "+" else commands[-1].append(arg)
     on_board = lambda remote: os.path.join(board, remote.lstrip(":"))
     for c in commands:
-        if c[0] == "exec" and "_mpy" in c[1]:
+        if c[:1] == ["resume"]:
+            c = c[1:]
+        if c[0] == "exec" and "last_status" in c[1]:
+            print(os.environ.get("FAKE_STATUS", "None"))
+        elif c[0] == "exec" and "_mpy" in c[1]:
             print(os.environ.get("FAKE_MPY", "7942"))  # 0x1f06: mpy v6.3, arch armv7emsp, as MicroPython 1.23+
         elif c[0] == "exec":  # the hash listing: CPython runs the board-side script as it is
             here = os.getcwd()
@@ -71,7 +75,7 @@ def rig(tmp_path, monkeypatch):
         def deploy(self, *extra):
             log.write_text("")
             return flash.main(["--mpremote", str(fake), "--firmware-dir", str(fw), "--board", "TEST",
-                               "--build-dir", str(tmp_path / "build"), *extra])
+                               "--build-dir", str(tmp_path / "build"), "--settle", "0", *extra])
 
         def calls(self):
             return [json.loads(line) for line in log.read_text().splitlines()]
@@ -119,7 +123,7 @@ def test_full_deploy_then_nothing_then_one_change(rig):
     assert files["main.py"] == FIRMWARE["main.py"].encode()
     for name in ("gait.mpy", "servo.mpy", "board.mpy"):
         assert files[name][:2] == b"M\x06", name  # a real .mpy, version 6
-    assert rig.calls()[-1] == ["reset"]
+    assert rig.calls()[-3:] == [["reset"], ["resume", "exec", flash.STATUS_QUERY], ["reset"]]
     assert json.loads(files[".deploy.json"]) == ["board.mpy", "gait.mpy", "main.py", "servo.mpy"]
 
     assert rig.deploy() == 0
@@ -190,3 +194,27 @@ def test_runs_as_module_and_script():
     for cmd in ([sys.executable, "-m", "tools.flash", "--help"], [sys.executable, "tools/flash.py", "--help"]):
         p = subprocess.run(cmd, cwd=root, capture_output=True, text=True)
         assert p.returncode == 0 and "--no-compile" in p.stdout
+
+
+def test_heap_figures_are_read_after_deploy_and_warned_about(rig, monkeypatch, capsys):
+    monkeypatch.setenv("FAKE_STATUS", "ok mode=idle ticks=150 heap_free=52000 heap_low=41000 rate=25")
+    assert rig.deploy() == 0
+    out, err = capsys.readouterr()
+    assert "52000 bytes free" in out and "warning" not in err
+    monkeypatch.setenv("FAKE_STATUS", "ok mode=idle ticks=150 heap_free=9000 heap_low=1200 rate=25")
+    assert rig.deploy() == 0  # a warning, not a failure: the firmware is on the board
+    err = capsys.readouterr().err
+    assert "9000 bytes free" in err and "1200" in err and "frozen build" in err and "make bench-ram" in err
+    monkeypatch.setenv("FAKE_STATUS", "None")  # safe mode: main.py did not start
+    assert rig.deploy() == 0
+    assert "heap not checked" in capsys.readouterr().out
+    assert rig.deploy("--no-heap-check") == 0
+    assert not any("last_status" in " ".join(c) for c in rig.calls())
+
+
+def test_heap_budget_rules():
+    assert flash.parse_heap("ok mode=idle heap_free=50000 heap_low=30000 rate=25") == (50000, 30000)
+    assert flash.parse_heap("ok mode=idle rate=25") is None and flash.parse_heap(None) is None
+    assert flash.heap_warning(flash.HEAP_FREE_MIN, flash.HEAP_LOW_MIN) is None
+    assert "60 KB" in flash.heap_warning(flash.HEAP_FREE_MIN - 1, 20000)
+    assert "inside control ticks" in flash.heap_warning(50000, flash.HEAP_LOW_MIN - 1)

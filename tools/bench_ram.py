@@ -22,10 +22,10 @@ import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path[:0] = [os.path.join(ROOT, "firmware")]
+from tools import fwload, mpvm
+from tools.fwload import ROOT
 
-from tools import mpvm  # noqa: E402
+fwload.add_to_path()  # robot_config by bare name, for the servo centres
 
 FIRMWARE = os.path.join(ROOT, "firmware")
 BOARD_PY = os.path.join(ROOT, "boards", "STM32F4DISC", "board.py")

@@ -15,6 +15,8 @@ The board also keeps /.deploy.json, just the names this tool installed, so --cle
 leave firmware/ (never boot.py or files you put there yourself). Installing foo.mpy always deletes a leftover
 foo.py (and the other way round), because MicroPython imports foo.py in preference to foo.mpy.
 Note: any mpremote contact, even a --dry-run query, interrupts the program running on the board (press RESET).
+After the reset the tool waits for main.py to stand the robot up, reads its `status` (heap_free=, heap_low=)
+from the REPL, warns with the fix when the heap is below budget, and resets the board again.
 """
 import argparse
 import hashlib
@@ -24,6 +26,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
@@ -60,6 +63,16 @@ print(json.dumps(r))
 """
 # .mpy version -> MicroPython releases that load it, and the mpy-cross release on PyPI that emits it.
 RELEASES = {2: ("1.9-1.9.2", "1.9.2"), 3: ("1.9.3-1.10", "1.10"), 4: ("1.11", "1.11"), 5: ("1.12-1.18", "1.18")}
+# After the reset: let main.py boot and stand up, then read the status it keeps for the REPL
+# (`resume`: no soft reset, so main.py's globals are still there after mpremote's Ctrl-C).
+STATUS_QUERY = "print(globals().get('last_status'))"
+HEAP = 103744                      # bytes the STM32F4 Discovery's collector can use
+HEAP_FREE_MIN = HEAP - 60 * 1024   # free after a collection: the 60 KB kept-heap budget
+HEAP_LOW_MIN = 8 * 1024            # lowest free seen: room left for a second's garbage
+HEAP_FIX = ("fix, one of:\n"
+            "  - run the frozen build (README, Flashing: frozen build): bytecode in flash frees about 50 KB\n"
+            "  - find what grew with `make bench-ram` (heap per scenario and per tick) and trim it\n"
+            "  - make sure no leftover .py files or extra modules sit on the board (--clean)\n")
 HINT = ("hint: is the board plugged in? (On the STM32F4 Discovery MicroPython talks over the micro-USB port CN5;\n"
         "the mini-USB port is only the ST-LINK.) Is another program holding the port (Thonny, screen, minicom,\n"
         "another mpremote)? Try --port /dev/ttyACM0 (or COM5 on Windows); `mpremote connect list` shows the ports.")
@@ -109,6 +122,26 @@ def check_mpy(board, cross):
     fixes.append("copy plain source instead: add --no-compile")
     return (f"refusing to deploy: the board {what}, but mpy-cross emits mpy v{cross[0]}.{cross[1]}, so the board"
             " could not import the compiled files.\nFix, one of:\n" + "".join(f"  - {f}\n" for f in fixes))
+
+
+def parse_heap(text):
+    """`status` reply -> (heap_free, heap_low) in bytes, or None when it has no heap figures."""
+    m = re.search(r"heap_free=(\d+) heap_low=(\d+)", text or "")
+    return (int(m.group(1)), int(m.group(2))) if m else None
+
+
+def heap_warning(free, low):
+    """None when the board's heap is within budget, else the warning with the fix."""
+    problems = []
+    if free < HEAP_FREE_MIN:
+        problems.append(f"only {free} bytes free after a collection (the budget keeps at least {HEAP_FREE_MIN}:"
+                        f" at most 60 KB kept of {HEAP})")
+    if low < HEAP_LOW_MIN:
+        problems.append(f"the free heap fell to {low} bytes between collections (keep at least {HEAP_LOW_MIN}:"
+                        " below that the collector runs inside control ticks)")
+    if not problems:
+        return None
+    return "warning: the firmware is short of heap on this board: " + "; ".join(problems) + ".\n" + HEAP_FIX
 
 
 def counterpart(name):
@@ -268,7 +301,29 @@ def deploy(a):
         else:
             run(cmd)
     print("dry run: nothing was changed on the board" if a.dry_run else "deployed")
+    if a.heap_check and not a.dry_run:
+        check_heap(base, a.settle)
     return 0
+
+
+def check_heap(base, settle):
+    """Read the booted firmware's heap figures from the REPL, warn when below budget, then restart it."""
+    print(f"waiting {settle:g} s for the firmware to stand up, then reading its heap")
+    time.sleep(settle)
+    try:
+        answer = run([*base, "resume", "exec", STATUS_QUERY])
+    except BoardError as e:
+        print(f"note: could not read the board's status ({e}); heap not checked")
+        return
+    heap = parse_heap(answer)
+    if heap is None:
+        print("note: the firmware reported no heap figures (safe mode, or main.py not started); heap not checked")
+    else:
+        print(f"heap: {heap[0]} bytes free after a collection, lowest {heap[1]} since boot (of {HEAP})")
+        problem = heap_warning(*heap)
+        if problem:
+            print(problem, file=sys.stderr, end="")
+    run([*base, "reset"])  # reading the status stopped the robot (Ctrl-C): start it again
 
 
 def main(argv=None):
@@ -292,6 +347,10 @@ def main(argv=None):
     ap.add_argument("--dry-run", action="store_true",
                     help="compile locally and print every command, but change nothing on the board")
     ap.add_argument("--soft", action="store_true", help="soft-reset (restart MicroPython) instead of a hard reset")
+    ap.add_argument("--no-heap-check", dest="heap_check", action="store_false",
+                    help="don't read the firmware's heap figures after the reset")
+    ap.add_argument("--settle", type=float, default=6.0, metavar="S",
+                    help="seconds to let the firmware boot before reading its heap (default: %(default)s)")
     ap.add_argument("--assume-mpy", type=int, metavar="N",
                     help="don't ask the board its .mpy version, assume N (e.g. 6 for MicroPython 1.19+)")
     ap.add_argument("--mpremote", metavar="PATH", help="mpremote to use (default: the venv's, else PATH)")

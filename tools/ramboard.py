@@ -33,7 +33,8 @@ seg = -1
 seg_start = 0
 next_tick_us = 0
 period_us = 40000
-script = ()       # ((t_ms, kind, data), ...): kind 0 send bytes, 1 begin segment, 2 stop
+script = ()       # ((t_ms, kind, data), ...): kind 0 send bytes, 1 begin segment, 2 stop, 3 call HOOKS[data]()
+HOOKS = {}        # name -> function, for tests that act on the board at a scripted time
 script_i = 0
 MAIN = None       # main.py's globals while it runs
 echo = False      # print what the robot says (debugging the scenarios; allocates)
@@ -88,6 +89,8 @@ def _run_script():
         script_i += 1
         if ev[1] == 0:
             BT.arrive(ev[2])
+        elif ev[1] == 3:
+            HOOKS[ev[2]]()
         else:
             a = gc.mem_alloc()
             if seg >= 0:
@@ -208,6 +211,7 @@ class _ServoUART:
         self.n = 0
         self.pos = 0
         self.silent = 0  # id of a servo that does not answer (0: none)
+        self.syncs = 0   # SYNC WRITE frames received
 
     def setup(self, centres):
         r = self.regs
@@ -231,6 +235,7 @@ class _ServoUART:
         inst = buf[4]
         r = self.regs
         if inst == 0x83:  # SYNC WRITE: goals of every servo, no reply
+            self.syncs += 1
             addr = buf[5]
             ln = buf[6]
             o = 7
