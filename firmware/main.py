@@ -12,6 +12,9 @@ from phone import Phone
 from robot_config import RobotConfig
 
 
+GC_RESERVE = 12288  # bytes: collect early when less is free (the worst tick allocates ~5.5 KB)
+
+
 def load_calibration(cfg):
     """calib.json into cfg -> (status, message); calib_store is released after it."""
     import calib_store
@@ -95,9 +98,12 @@ def run():
             if beep_until[0] and ticks_diff(now, beep_until[0]) > 0:
                 buzzer.value(0)
                 beep_until[0] = 0
-            if ctl.ticks - last_gc_tick >= cfg.tick_hz:
-                # Right after a tick, once a second: the collection never delays a tick.
-                last_gc_tick = ctl.ticks
+            t = ctl.ticks
+            if t != last_gc_tick and (t - last_gc_tick >= cfg.tick_hz
+                                      or (mem_free and mem_free() < GC_RESERVE)):
+                # Right after a tick, once a second or when the heap runs low: the collector
+                # never has to run inside a tick (one tick allocates far less than the reserve).
+                last_gc_tick = t
                 low = mem_free() if mem_free else -1
                 gc.collect()
                 if mem_free:

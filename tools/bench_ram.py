@@ -36,6 +36,8 @@ BUDGET_BRINGUP = 56 * 1024
 BUDGET_ANY = 60 * 1024
 BUDGET_FROZEN = 30 * 1024
 BUDGET_TICK = 600        # heap bytes allocated per tick, every scenario, 25 and 100 Hz
+# main.py collects right after a tick when less than this is free
+GC_RESERVE = int(re.search(r"^GC_RESERVE = (\d+)", open(os.path.join(FIRMWARE, "main.py")).read(), re.M).group(1))
 BOOT_MS = 3000           # torque on + the 2.5 s stand-up, then the scenario starts
 
 # Kept-heap points: (name, commands [(t_ms, line)], stop_ms). Times from boot.
@@ -257,27 +259,32 @@ def main():
     print("\nheap allocated per tick, health read on (mean / worst tick), and all allocation per second:")
     print("%-12s %24s %24s" % ("scenario", "25 Hz", "100 Hz (1 Mbps bus)"))
     worst_tick = 0
-    worst_second = 0
     for name, _, _ in SEGMENTS:
         cells = []
         for hz, _ in RATES:
             g = gar[hz][name]
             worst_tick = max(worst_tick, g["per_tick"])
-            worst_second = max(worst_second, g["per_second"])
             cells.append("%5.0f / %5d B, %5.1f KB/s" % (g["per_tick"], g["worst_tick"], g["per_second"] / 1024))
             if g["errors"]:
                 cells[-1] += " (%d err)" % g["errors"]
         print("%-12s %24s %24s" % (name, cells[0], cells[1]))
-    headroom = HEAP - worst - worst_second
-    print("\nbudgets: after bring-up %s (<= %s) %s; any point %s (<= %s) %s; frozen %s (<= %s) %s;"
+    free = HEAP - worst
+    tick_bps = max(gar[hz][n]["per_tick"] * hz for hz, _ in RATES for n, _, _ in SEGMENTS)
+    worst_single = max(gar[hz][n]["worst_tick"] for hz, _ in RATES for n, _, _ in SEGMENTS)
+    headroom = free - GC_RESERVE - worst_single
+    every = (free - GC_RESERVE) / tick_bps if tick_bps else float("inf")
+    print("budgets: after bring-up %s (<= %s) %s; any point %s (<= %s) %s; frozen %s (<= %s) %s;"
           " per tick %.0f B (<= %d) %s" % (
               kb(boot), kb(BUDGET_BRINGUP), _ok(boot <= BUDGET_BRINGUP), kb(worst), kb(BUDGET_ANY),
               _ok(worst <= BUDGET_ANY), kb(worst_frozen), kb(BUDGET_FROZEN), _ok(worst_frozen <= BUDGET_FROZEN),
               worst_tick, BUDGET_TICK, _ok(worst_tick <= BUDGET_TICK)))
-    print("headroom: %d - %d kept - %d allocated in the worst second between the main loop's"
-          " collections = %d B (%s)" % (HEAP, worst, worst_second, headroom,
-                                       "no collection inside a tick" if headroom > 0 else
-                                       "the collector would run inside ticks"))
+    print("headroom (.mpy): %d B free after a collection at the worst point; ticks allocate up to"
+          " %.1f KB/s, so main.py collects at least every %.2f s (below %d B free, right after a tick);"
+          " the worst single tick allocates %d B, so %d B stay spare: %s" % (
+              free, tick_bps / 1024, every, GC_RESERVE, worst_single, headroom,
+              "no collection inside a tick" if headroom > 0 else "the collector would run inside ticks"))
+    print("commands (between ticks, in the main loop) allocate up to %.1f KB/s while calibrating" % (
+        max(gar[hz]["calibrating"]["per_second"] for hz, _ in RATES) / 1024))
     print("written to %s" % os.path.relpath(OUT, ROOT))
     ok = (boot <= BUDGET_BRINGUP and worst <= BUDGET_ANY and worst_frozen <= BUDGET_FROZEN
           and worst_tick <= BUDGET_TICK and headroom > 0)
