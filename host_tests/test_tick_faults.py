@@ -128,3 +128,11 @@ def test_hold_and_latch_allocate_nothing_on_micropython():
     assert res["alloc"] == 0
     assert res["mode"] == "hold"
     assert res["notice"] == ["! fault: tick failed: MemoryError (holding; send stand)"]
+
+
+def test_status_reports_the_heap_once_main_has_collected():
+    r = Robot()
+    assert "heap_free" not in r.reply("status")  # no collection seen yet (CPython, tests)
+    r.phone.heap_seen(50000, 30000)
+    r.phone.heap_seen(52000, 41000)
+    assert r.reply("status").endswith(" rate=25 heap_free=52000 heap_low=30000")

@@ -235,15 +235,17 @@ def garbage(hz, overrides):
 def main():
     with ThreadPoolExecutor(max_workers=2) as pool:
         f_mpy = pool.submit(kept_points, "mpy", POINTS)
-        f_py = pool.submit(kept_points, "py", POINTS[:1])
+        f_py = pool.submit(kept_points, "py", POINTS[:1]) if "--py" in sys.argv else None
         f_code = pool.submit(code_heap)
         f_g = {hz: pool.submit(garbage, hz, ov) for hz, ov in RATES}
-        mpy, py, (code, imported), gar = f_mpy.result(), f_py.result(), f_code.result(), {hz: f.result() for hz, f in f_g.items()}
+        mpy, (code, imported) = f_mpy.result(), f_code.result()
+    gar = {hz: f.result() for hz, f in f_g.items()}
+    py = f_py.result() if f_py else None
     rows = []
     for (name, _, stop), (kept, mods) in zip(POINTS, mpy):
         frozen = kept - sum(code[m] for m in mods)
         rows.append({"point": name, "t_s": stop / 1000, "mpy": kept, "frozen": frozen, "modules": len(mods)})
-    report = {"heap": HEAP, "points": rows, "py_bringup": py[0][0], "code_heap": code,
+    report = {"heap": HEAP, "points": rows, "py_bringup": py[0][0] if py else None, "code_heap": code,
               "import_kept": imported, "garbage": {str(hz): g for hz, g in gar.items()}}
     os.makedirs(os.path.dirname(OUT), exist_ok=True)
     with open(OUT, "w") as f:
@@ -255,7 +257,8 @@ def main():
         print("%-10s %6.1f %11s %15s" % (r["point"], r["t_s"], kb(r["mpy"]), kb(r["frozen"])))
     boot, worst = rows[0]["mpy"], max(r["mpy"] for r in rows)
     worst_frozen = max(r["frozen"] for r in rows)
-    print(".py (source copied, compiled on the board) after bring-up: %s" % kb(py[0][0]))
+    if py:
+        print(".py (source copied, compiled on the board) after bring-up: %s" % kb(py[0][0]))
     print("\nheap allocated per tick, health read on (mean / worst tick), and all allocation per second:")
     print("%-12s %24s %24s" % ("scenario", "25 Hz", "100 Hz (1 Mbps bus)"))
     worst_tick = 0

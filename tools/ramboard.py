@@ -308,6 +308,38 @@ class _ServoUART:
         pass
 
 
+class _I2C:
+    """An I2C bus with an MPU-6050 at 0x68 (WHO_AM_I answers, everything else reads 0)."""
+
+    def __init__(self):
+        self.regs = bytearray(128)
+        self.regs[0x75] = 0x68
+
+    def __call__(self, *a, **kw):
+        return self
+
+    def init(self, *a, **kw):
+        pass
+
+    def scan(self):
+        return [0x68]
+
+    def readfrom_mem_into(self, addr, reg, buf, addrsize=8):
+        if addr != 0x68:
+            raise OSError(19)
+        r = self.regs
+        for i in range(len(buf)):
+            buf[i] = r[(reg + i) & 127]
+
+    def writeto_mem(self, addr, reg, buf, addrsize=8):
+        if addr != 0x68:
+            raise OSError(19)
+        r = self.regs
+        for i in range(len(buf)):
+            if reg + i != 0x75:
+                r[(reg + i) & 127] = buf[i]
+
+
 class _UARTClass:
     def __init__(self):
         self.uarts = {}
@@ -365,6 +397,8 @@ class _WDT:
 
 
 Pin = _PinClass()
+I2C = _I2C()
+SoftI2C = I2C
 UART = _UARTClass()
 TIMER = _Timer()
 Timer = TIMER
