@@ -150,44 +150,24 @@ class _PinClass:
         self.pins[name] = _Pin(name)
 
 
-class _PhoneUART:
-    """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out."""
-
-    def __init__(self):
-        self.data = b""
-        self.pos = 0
-        self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
+class _UART:
+    """What both UARTs do alike: nothing, at once."""
 
     def init(self, *a, **kw):
         pass
 
-    def arrive(self, data):
-        self.data = data
-        self.pos = 0
-
-    def any(self):
-        return len(self.data) - self.pos
-
-    def readinto(self, buf, n=-1):
-        k = len(self.data) - self.pos
+    def _serve(self, src, end, buf):
+        """readinto(): src[pos:end] into buf, as much as fits -> count, None when nothing is left."""
+        k = end - self.pos
         if k <= 0:
             return None
         if k > len(buf):
             k = len(buf)
-        d = self.data
         p = self.pos
         for i in range(k):
-            buf[i] = d[p + i]
+            buf[i] = src[p + i]
         self.pos = p + k
-        self.last_buf = buf
         return k
-
-    def write(self, text):
-        if seg >= 0 and isinstance(text, str) and (text.startswith("err") or text.startswith("! fault")):
-            SEG_ERRS[seg] += 1
-        if echo:
-            print(text)
-        return len(text)
 
     def flush(self):
         pass
@@ -202,7 +182,35 @@ class _PhoneUART:
         pass
 
 
-class _ServoUART:
+class _PhoneUART(_UART):
+    """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out."""
+
+    def __init__(self):
+        self.data = b""
+        self.pos = 0
+        self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
+
+    def arrive(self, data):
+        self.data = data
+        self.pos = 0
+
+    def any(self):
+        return len(self.data) - self.pos
+
+    def readinto(self, buf, n=-1):
+        self.last_buf = buf
+        return self._serve(self.data, len(self.data), buf)
+
+    def write(self, text):
+        if seg >= 0 and isinstance(text, str) and (text.startswith("err") or text.startswith("! fault")):
+            SEG_ERRS[seg] += 1
+        if echo:
+            print(text)
+        return len(text)
+
+
+
+class _ServoUART(_UART):
     """The servo bus: 12 RX-28s answering PING, READ and WRITE from a register file."""
 
     def __init__(self):
@@ -223,9 +231,6 @@ class _ServoUART:
             r[o + 37] = centres[sid] >> 8
             r[o + 42] = 148  # 14.8 V
             r[o + 43] = 35   # C
-
-    def init(self, *a, **kw):
-        pass
 
     def write(self, buf):
         n = len(buf)
@@ -280,32 +285,11 @@ class _ServoUART:
         return self.n - self.pos
 
     def readinto(self, buf, n=-1):
-        k = self.n - self.pos
-        if k <= 0:
-            return None
-        if k > len(buf):
-            k = len(buf)
-        q = self.reply
-        p = self.pos
-        for i in range(k):
-            buf[i] = q[p + i]
-        self.pos = p + k
-        return k
+        return self._serve(self.reply, self.n, buf)
 
     def read(self, n=-1):
         return None
 
-    def flush(self):
-        pass
-
-    def txdone(self):
-        return True
-
-    def irq(self, *a, **kw):
-        return None
-
-    def deinit(self):
-        pass
 
 
 class _I2C:
