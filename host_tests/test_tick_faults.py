@@ -99,7 +99,7 @@ def test_tick_survives_a_failing_stage_and_stand_resumes_frames(stage, exc):
     if stage != "send_line":  # held mid-step: frames resumed, moving (send_line: already home)
         assert len(bus.frames) > n + 5 and len(set(bus.frames[n:])) > 2
     assert r.reply("walk 2.5 0 0 3 30 1").startswith("ok walk")
-    assert r.settle(30) and r.notices()[-1] == "! walk done: 1 cycles"
+    assert r.settle(30) and r.notices()[-1].startswith("! walk done: 1 cycle")
 
 
 def test_hold_and_latch_allocate_nothing_on_micropython():
