@@ -8,7 +8,7 @@ import shutil
 import subprocess
 
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
+from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import bt_cmd
 from bt_cmd import CommandReader, parse
@@ -416,6 +416,9 @@ def valid_lines(draw):
     sep = draw(st.sampled_from([" ", ",", "\t", " , ", "  "]))
     pad = draw(st.sampled_from(["", " ", "\t"]))
     term = draw(st.sampled_from(["\r", "\n", "\r\n"]))
+    if len(pad + sep.join(words) + pad) > 80:  # a valid line fits the reader's 80 bytes
+        sep, pad = " ", ""
+    assume(len(sep.join(words)) <= 80)
     return (pad + sep.join(words) + pad + term).encode()
 
 
@@ -466,9 +469,11 @@ FUZZ = settings(max_examples=1000, derandomize=True, deadline=None,
 @FUZZ
 @given(st.lists(SEGMENT, max_size=8), st.lists(st.integers(1, 16), max_size=6))
 def test_fuzz_chunk_boundaries_never_matter(segments, sizes):
+    # Chunks of at most 16 bytes, as the phone layer feeds them: one chunk yields at most 19
+    # events, so the reader's 20-event queue never drops one between drains.
     stream = b"".join(segments)
     got = run(chunked(stream, sizes or [16]))
-    assert got == run([stream]) == run([stream[i:i + 1] for i in range(len(stream))])
+    assert got == run(chunked(stream, [16])) == run([stream[i:i + 1] for i in range(len(stream))])
     for ev in got:
         check_event(ev)
 

@@ -25,7 +25,7 @@ class Replay(Simulation):
         super()._run_script(now_ms)
         if self.todo and head is not None and len(self.actions) < n:
             self.todo -= 1
-            if head[0] == "send":
+            if head[0] in ("send", "key", "raw"):
                 self.sent.append((now_ms / 1000, head[1]))
 
     def last_sent(self, data):
@@ -120,7 +120,7 @@ def test_lost_release_while_light_bytes_keep_streaming():
 
 def test_gamepad_frames_then_a_typed_walk():
     frames = "".join("@raw %s\n@wait 0.1\n" % DABBLE for _ in range(5))
-    sim = replay(frames + "walk 2.5 0 0 3 30 1\n@wait done\nstatus\n")
+    sim = replay(frames + "walk 2.5 0 0 3 30 1\n@wait ! walk done\nstatus\n")
     got = sim.replies_to_script()
     assert got[0] == BINARY and got[1] == "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=1"
     assert len(got) == 3 and got[2].startswith("ok mode=idle")

@@ -301,7 +301,8 @@ class Simulation:
             self.owed = len(self.replies)  # main.py's own reply to its boot `torque on`
         self.next_action_ms = now_ms + LINE_GAP_MS
         if kind in ("send", "key", "raw"):
-            self.owed += replies_expected(kind, arg)
+            # replies already in (e.g. an err to raw bytes) are owed to no later line
+            self.owed = max(self.owed, len(self.replies)) + replies_expected(kind, arg)
             if kind != "raw":
                 self.commands.append((now_ms / 1000, arg.decode("ascii").strip()))
             uart.feed(arg)
