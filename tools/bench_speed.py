@@ -7,6 +7,8 @@ import math
 import multiprocessing
 import os
 
+from tools.bench.experiments import sample_at
+
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "out", "bench")
 GAITS = ("dualpod", "crawl", "trot")
@@ -28,15 +30,6 @@ def top_script(gait, hz):
 def distance_script(gait, hz):
     step, speed, cycles = DISTANCE
     return _setup(gait, hz) + "walk %g 0 0 %g %g %d\n@wait done\n" % (step, LIFT, speed, cycles)
-
-
-def _sample_at(samples, t):
-    best = samples[0]
-    for s in samples:
-        if s["t"] > t:
-            break
-        best = s
-    return best
 
 
 def _run(script, bps, track=False):
@@ -88,7 +81,7 @@ def one(job):
         sim, m, _ = _run(top_script(gait, hz), bps)
         times = [t for t, r in zip(sim.reply_times, sim.replies) if r.startswith("ok timeout")]
         t0 = (times[0] if times else 0.0) + 0.1
-        a, b = _sample_at(sim.samples, t0), _sample_at(sim.samples, t0 + TOP_SECONDS)
+        a, b = sample_at(sim.samples, t0), sample_at(sim.samples, t0 + TOP_SECONDS)
         d = math.hypot(b["pos_cm"][0] - a["pos_cm"][0], b["pos_cm"][1] - a["pos_cm"][1]) / 100
         res = {"speed_mps": d / TOP_SECONDS, "heading_deg": math.degrees(b["rpy"][2] - a["rpy"][2])}
     else:
@@ -96,7 +89,7 @@ def one(job):
         t0 = next((t for t, r in zip(sim.reply_times, sim.replies) if r.startswith("ok walk")), 0.0)
         done = [t for t, n in sim.notices if "walk done" in n]
         t1 = done[0] if done else sim.samples[-1]["t"]
-        a, end = _sample_at(sim.samples, t0), sim.samples[-1]
+        a, end = sample_at(sim.samples, t0), sim.samples[-1]
         res = {"distance_cm": math.hypot(end["pos_cm"][0] - a["pos_cm"][0],
                                          end["pos_cm"][1] - a["pos_cm"][1]),
                "cycles": m["cycles"]}
