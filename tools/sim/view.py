@@ -1,5 +1,4 @@
 """Live 3-D view of the MuJoCo twin in MuJoCo's own viewer: real time, the body's path, a status overlay."""
-import gc
 import math
 import os
 import sys
@@ -43,15 +42,6 @@ def display_problem():
     return None
 
 
-def _find_commander():
-    """The firmware object that answers phone lines (controller or phone layer), or None.
-    Only its `status` command is used: a reply string, nothing sent, nothing changed."""
-    for o in gc.get_objects():
-        if type(o).__name__ in ("Controller", "Phone") and callable(getattr(o, "command", None)):
-            return o
-    return None
-
-
 class View:
     """The viewer window, opened on the first frame; frame() returns False once it is closed."""
 
@@ -60,7 +50,6 @@ class View:
         self.threads = set()
         self.path = []         # body positions on the floor (x, y, z) in metres
         self.track = []        # (sim time s, x, y) for the speed
-        self.commander = None
         self.last_sync = 0.0
 
     def _open(self, sim):
@@ -76,7 +65,6 @@ class View:
             cam.type = mujoco.mjtCamera.mjCAMERA_TRACKING
             cam.trackbodyid = tw._torso
             cam.distance, cam.elevation, cam.azimuth = 0.9, -30.0, 90.0  # from the right side
-        self.commander = _find_commander()
         print("view: MuJoCo viewer open (close the window to end the run)", flush=True)
 
     def frame(self, sim, now_ms):
@@ -136,15 +124,10 @@ class View:
         return (mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos.mjGRID_TOPLEFT, names, values)
 
     def _status(self, sim):
-        """mode, gait, ... as the firmware's `status` would answer now (else the last one seen)."""
-        from tools.console_text import parse_status
-        if self.commander is not None:
-            try:
-                fields = parse_status(self.commander.command("status", ()))
-                if fields:
-                    return fields
-            except Exception:  # noqa: BLE001 - a firmware refactor: fall back to the last reply
-                self.commander = None
+        """mode and gait from the firmware's live motion controller (else the last status seen)."""
+        ctl = sim.ctl
+        if ctl is not None:
+            return {"mode": ctl.mode, "gait": ctl.gait.name}
         return sim.status
 
     def close(self):
