@@ -1,5 +1,5 @@
 # Freezes the firmware into a custom MicroPython build for the STM32F4 Discovery (see README).
-# MicroPython's manifest tool exec()s this file without __file__, in this folder as the working
+# MicroPython's manifest tool exec()s this file without telling it its own path, in this folder as the working
 # directory: the paths below are relative to it. main.py stays on the flash filesystem.
 import os
 
