@@ -8,7 +8,7 @@ STAMP := .venv/.setup-stamp
 # test skips and says why.
 SYSTEM_PACKAGES := xvfb libgl1-mesa-dri libglx-mesa0 libx11-6 libxrandr2 libxinerama1 libxcursor1 libxi6 libxext6
 
-.PHONY: setup system-packages test sim bench bench-tick bench-speed bench-ram clean
+.PHONY: setup system-packages test sim bench bench-tick bench-speed bench-ram bench-imu clean
 
 setup: $(STAMP) node_modules/.package-lock.json system-packages
 
@@ -50,6 +50,9 @@ bench-speed: setup
 
 bench-ram: setup
 	$(PY) -m tools.bench_ram
+
+bench-imu: setup
+	nice $(PY) -m tools.bench_imu
 
 clean:
 	rm -rf .venv node_modules out

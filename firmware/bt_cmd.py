@@ -42,9 +42,11 @@ TABLE = (
     ("set", 2, (_ID, _ADDR)),
     ("dir", 2, (_ID, ("sign", (-1, 1)))),
     ("limit", 3, (_ID, ("min", 0, 1023, "", 1), ("max", 0, 1023, "", 1))),
+    ("turn", 1, (("deg", -720, 720, "deg", 0), _SPD)),
+    ("heading", 1, (("mode", ("hold", "free")),)),
     ("help", 0, (("command", None),)),
 )
-_MOTION = ("stop", "stand", "status", "estop", "relax")  # no arguments
+_MOTION = ("stop", "stand", "status", "estop", "relax", "imu")  # no arguments
 _SETUP = ("calib", "teach", "capture", "save", "revert", "factory", "scan", "health")
 TABLE += tuple([(n, 0, ()) for n in _MOTION + _SETUP])
 _BY_NAME = {c[0]: c for c in TABLE}

@@ -86,11 +86,14 @@ class Controller(Ticker):
         self.on_rate = None  # main.py re-arms the timer through this
         self.faults_reported = 0
         self.health_fault = None  # latched (servo id, reason) until the cause is gone
+        self.steer = None  # steer.Steer (heading, hold, turns, falls) once main.py probed the IMU
         self.solve_all()
 
     # ---- the control tick -------------------------------------------------------------
 
     def _step(self):
+        if self.steer is not None:
+            self.steer.tick()  # the IMU's reading (falls, failures); the hold corrects the walk
         if not self.torque:
             return
         moved = 0
@@ -170,6 +173,8 @@ class Controller(Ticker):
         self.pending_walk = None
         self.continuous = False
         self.traj.stop()
+        if self.steer is not None:
+            self.steer.drop()
 
     def _freeze(self, why):
         """Hold the last valid pose, stop all motion, report once until 'stand' clears it."""
@@ -201,14 +206,19 @@ class Controller(Ticker):
         self.continuous = False
         self.mode = IDLE
         if m is self.gait:
-            n = m.cycles_done
-            self.notify("walk done: %d cycle%s" % (n, "" if n == 1 else "s"))
+            if self.steer is not None and self.steer.walk_done():
+                return  # a heading trim goes on, or it sent the notice
+            self.walk_done(m.cycles_done)
             self._start_pending()
         elif m is self.step_home:
             self.pose_move.current = [0.0] * 6
             self.notify("stance reached")
         else:
             self.notify("pose reached")
+
+    def walk_done(self, n):
+        """The walk-done notice for n cycles."""
+        self.notify("walk done: %d cycle%s" % (n, "" if n == 1 else "s"))
 
     def notify(self, text):
         """An unsolicited line: starts with '!' so it is never taken for a reply."""
@@ -250,9 +260,14 @@ class Controller(Ticker):
                 self._bad_walk = (key, str(e))
                 raise e
             self._walk_key, self._walk_points = key, (front, rear)
+        st = self.steer
+        if st is not None:
+            st.asked(x, y, w, z)
         if self.mode == WALK and not self.gait.stopping:
             if not (same and speed == self.gait.speed):
                 self.gait.set_maneuver(front, rear, z, speed)
+                if st is not None:
+                    st.begin(True)  # the gait took the walk as asked: the hold corrects it afresh
             self.gait.set_cycles(cycles)
         elif self.mode in (WALK, STANDUP):
             self.pending_walk = (front, rear, z, speed, cycles)
@@ -260,6 +275,8 @@ class Controller(Ticker):
             self.gait.start(front, rear, z, speed, cycles)
             self.motion = self.gait
             self.mode = WALK
+            if st is not None:
+                st.begin(False)
         self.continuous = cycles == 0
 
     def _reach(self, x, y, w, z, steps=6):
@@ -274,6 +291,17 @@ class Controller(Ticker):
                 lo = s
         return lo
 
+    def turn(self, deg, speed):
+        """Turn in place by deg (+ left) as the gyro measures it."""
+        self._needs_stance()
+        if self.mode != IDLE:
+            raise busy(self.mode)
+        if self.pose_move.current != [0.0] * 6:
+            raise busy("posed", "stand")
+        why = self.steer.start_turn(deg, speed) if self.steer else "turn needs the IMU (none)"
+        if why:
+            raise Refused(why)
+
     def _start_pending(self):
         if self.pending_walk is not None:
             front, rear, z, speed, cycles = self.pending_walk
@@ -282,6 +310,8 @@ class Controller(Ticker):
             self.gait.start(front, rear, z, speed, cycles)
             self.motion = self.gait
             self.mode = WALK
+            if self.steer is not None:
+                self.steer.begin(False)
 
     def walking_on(self):
         """True while a walk without a cycle count runs and is not stopping (deadman territory)."""
@@ -291,6 +321,8 @@ class Controller(Ticker):
         """Finish the step and set the feet down, or hold a pose where it is -> what it does.
 
         quick (the deadman): the gait runs at QUICK_STOP_SPEED or faster until the feet are down."""
+        if self.steer is not None and self.steer.turn is not None:
+            self.steer.drop()  # a turn stops where it is
         self.pending_walk = None
         self.continuous = False
         if self.mode == WALK:
@@ -370,6 +402,8 @@ class Controller(Ticker):
         self.cfg.tick_hz = hz
         self.traj.period = self.cfg.period
         self.out.retime()
+        if self.steer is not None:
+            self.steer.hd.set_rate(hz)
         if self.on_rate is not None:
             self.on_rate(hz)
 

@@ -13,19 +13,21 @@ LIFT = 1
 HOLD = None
 
 
-def walk_points(default_feet, x, y, w_deg):
-    """Front and rear foot points (thesis 3.3.5.1).
+def walk_points(default_feet, x, y, w_deg, front=None, rear=None):
+    """Front and rear foot points (thesis 3.3.5.1), new lists or written into front/rear.
 
     Each default foot is rotated about the body centre by +w and translated by +(x, y)
     for the front point, by -w and -(x, y) for the rear point. x forward, y left,
     w > 0 turns left (counter-clockwise)."""
     w = w_deg * _RAD
     c, s = cos(w), sin(w)
-    front = []
-    rear = []
-    for p in default_feet:
-        front.append([c * p[0] - s * p[1] + x, s * p[0] + c * p[1] + y, p[2]])
-        rear.append([c * p[0] + s * p[1] - x, -s * p[0] + c * p[1] - y, p[2]])
+    if front is None:
+        front = [[0.0] * 3 for _ in default_feet]
+        rear = [[0.0] * 3 for _ in default_feet]
+    for i in range(len(default_feet)):
+        p, f, r = default_feet[i], front[i], rear[i]
+        f[0], f[1], f[2] = c * p[0] - s * p[1] + x, s * p[0] + c * p[1] + y, p[2]
+        r[0], r[1], r[2] = c * p[0] + s * p[1] - x, -s * p[0] + c * p[1] - y, p[2]
     return front, rear
 
 
@@ -116,6 +118,11 @@ class PhaseGait:
         self.stopping = False
         self.closing = ()
         self.close_index = 0
+        self.segments = len(self.phases)  # maneuver changes take effect per phase
+
+    def segment_due(self):
+        """True when this tick's update() begins a phase (reading the maneuver)."""
+        return self.active and not self.closing and not self.stopping and self.traj.done()
 
     def start(self, front, rear, lift, speed, cycles):
         """Begin walking from the default stance; cycles = 0 walks until stopped."""

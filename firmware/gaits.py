@@ -9,7 +9,11 @@ controller uses nothing else of it:
   stop()                                   finish the step, set the feet down, close onto home
   set_maneuver(front, rear, lift, speed), set_speed(speed), set_cycles(cycles)
                                            re-aim, retime or re-count a walk under way
-  name, feed_forward, speed, cycles_done, stopping, lifted[i]   read-only state
+  segment_due() -> bool                    this tick's update() starts a segment: a phase
+                                           (dualpod, crawl) or a cycle (trot), where a new
+                                           maneuver takes effect (the heading hold corrects there)
+  name, feed_forward, speed, lift, cycles_done, stopping, lifted[i], cycle_distance (body
+  travel per cycle in steps), segments (per cycle)   read-only state
 """
 from gait import Crawl, Dualpod
 from trot import Trot

@@ -5,6 +5,9 @@ import micropython
 
 import board
 import health
+import heading
+import mpu6050
+import steer
 import rx28_bus
 from compat import ticks_ms, ticks_diff, sleep_ms, mem_free, unload
 from controller import Controller, HOLD, WALK, POSE
@@ -55,6 +58,13 @@ def run():
     phone = Phone(ctl, send_line)
     if status != "saved":
         ctl.notify("warning: %s" % message)
+    if board.IMU_I2C is not None:
+        i2c = machine.I2C(board.IMU_I2C, freq=board.IMU_FREQ)
+        hd = heading.Heading(mpu6050.MPU6050(i2c, board.IMU_ADDR), cfg.tick_hz)
+        why = hd.start()
+        if why:
+            ctl.notify("warning: no IMU (%s): heading hold off, open loop" % why)
+        ctl.steer = steer.Steer(ctl, hd)
     tick = ctl.tick  # bound once: the timer must not allocate a bound method per tick
 
     def on_timer(_t):

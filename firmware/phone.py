@@ -10,6 +10,8 @@ KEY_MIN_SPEED = 5.0        # cm/s at key speed 0
 KEY_MAX_SPEED = 60.0       # cm/s at key speed q
 FEED_SLICE = 15            # phone bytes handed to the reader at a time (its queue holds 20:
                            # at most one event per byte, plus 3 for held key bytes)
+# With the heading hold on, the diagonal keys steer: forward/back with half the key turn.
+HOLD_KEYS = {"G": (1, 0, 0.5), "I": (1, 0, -0.5), "H": (-1, 0, 0.5), "J": (-1, 0, -0.5)}
 LINE_DEADMAN = 10          # deadman of a walk from a typed line, in units of `timeout`
 # Rarely used commands: calibration.py (and calib_store.py) are loaded for each of them and
 # released after it, so their code is not on the heap while the robot walks.
@@ -45,7 +47,8 @@ class Phone:
             "walk": self.walk, "stop": self.stop, "stand": self.stand, "pose": self.pose,
             "speed": self.speed, "gait": self.gait, "timeout": self.timeout, "rate": self.rate,
             "status": self.status, "estop": self.estop, "relax": self.relax,
-            "torque": self.torque, "help": self.help,
+            "torque": self.torque, "help": self.help, "turn": self.turn,
+            "heading": self.heading, "imu": self.imu,
         }
         for name in ON_DEMAND:
             self.handlers[name] = self._on_demand(name)
@@ -167,6 +170,7 @@ class Phone:
             c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
             c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
             _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
+            c.steer.status_text() if c.steer is not None else "") + (
             " heap_free=%d heap_low=%d" % (self.heap_free, self.heap_low) if self.heap_free >= 0 else "") + (
             " | fault: " + fault if fault else ""))
 
@@ -175,6 +179,22 @@ class Phone:
         self.heap_free = free
         if self.heap_low < 0 or low < self.heap_low:
             self.heap_low = low
+
+    def turn(self, a):
+        self.ctl.turn(a[0], a[1] if len(a) > 1 else self.ctl.speed)
+        return ok("turn %s deg" % _fmt(a[0]))
+
+    def heading(self, a):
+        st = self.ctl.steer
+        why = st.set_hold(a[0] == "hold") if st is not None else (
+            None if a[0] == "free" else "heading hold needs the IMU (none)")
+        if why:
+            raise Refused(why)
+        return ok("heading hold" if a[0] == "hold" else "heading free (open loop)")
+
+    def imu(self, a):
+        st = self.ctl.steer
+        return ok(st.report() if st is not None else "imu none")
 
     def estop(self, a):
         self.ctl.estop()
@@ -214,6 +234,9 @@ class Phone:
             self.ctl.stop()
             return
         act = bt_cmd.KEY_ACTIONS.get(ch)
+        st = self.ctl.steer
+        if st is not None and ch in HOLD_KEYS and st.holding():
+            act = HOLD_KEYS[ch]
         if act is None:
             return
         sx, sy, sw = act

@@ -46,6 +46,7 @@ class Trot:
     foot takes its new line at its next lift-off."""
 
     name = "trot"
+    segments = 1  # a new maneuver is timed at the next cycle start
     # Servo speed feed-forward (see servo_out.ServoOut.send): off, because in the twin servos sent
     # exactly "arrive by the next tick" trail their goals by ~3 deg and the trot loses 30 % of
     # its stride; with 0 (full speed) it covers its 4 steps per cycle.
@@ -140,6 +141,10 @@ class Trot:
         self.cycles_done = 0
         self.stopping = False
         self.active = True
+
+    def segment_due(self):
+        """True when this tick's update() starts a cycle (installing a pending maneuver)."""
+        return self.active and not self.stopping and self._t == 0
 
     def set_maneuver(self, front, rear, lift, speed):
         """New front/rear points, lift and speed; timed at the next cycle start."""

@@ -230,8 +230,8 @@ def test_key_that_starts_no_command_acts_at_once():
     r.feed(b"B", 0)
     r.feed(b"5", 0)
     r.feed(b"q", 0)
-    r.feed(b"I", 0)
-    assert drain(r) == [("key", "B"), ("key", "5"), ("key", "q"), ("key", "I")]
+    r.feed(b"9", 0)  # (I starts `imu`: it waits like the other keys that begin a command)
+    assert drain(r) == [("key", "B"), ("key", "5"), ("key", "q"), ("key", "9")]
 
 
 def test_held_key_released_by_a_late_chunk():

@@ -201,9 +201,10 @@ def test_boot_with_a_stance_breaking_file_warns_and_stands_on_the_built_in_value
     with open(str(tmp_path / "calib.json"), "wb") as f:
         f.write(checksummed(stance_breaking_calib()))
     m = Simulation(parse_script("calib\n"), flash_dir=str(tmp_path)).run()
-    warnings = [n for n in m["notices"] if n.startswith("! warning:")]
+    notices = [n for n in m["notices"] if not n.startswith("! warning: no IMU")]  # the kinematic body has none
+    warnings = [n for n in notices if n.startswith("! warning:")]
     assert len(warnings) == 1 and "default stance unreachable" in warnings[0], m["notices"]
-    assert m["notices"][1:3] == ["! torque on, standing up", "! standing"]
+    assert notices[1:3] == ["! torque on, standing up", "! standing"]
     calib = next(r for r in m["replies"] if r.startswith("ok id:centre"))
     assert " 2:393-[" in calib  # servo 2 (right front femur): built-in centre and limits
 

@@ -204,7 +204,7 @@ def test_teach_capture_save_end_to_end_in_the_simulator(tmp_path):
     true = sim.bus.true_centres()
     reboot = Simulation(parse_script("calib\n"), zero_error=5, seed=4, flash_dir=str(tmp_path))
     m2 = reboot.run()
-    assert not any(n.startswith("! warning") for n in m2["notices"])
+    assert not any(n.startswith("! warning") and "IMU" not in n for n in m2["notices"])
     calib = next(r for r in m2["replies"] if r.startswith("ok id:centre"))
     ids = RobotConfig().servo_ids
     for sid, c in zip(ids, true):

@@ -5,6 +5,9 @@ frames and reply lines) and by the tick benchmark (heap bytes and VM time per ti
 import gc
 
 import health
+import heading
+import mpu6050
+import steer
 import rx28
 import rx28_bus
 from compat import ticks_us, ticks_diff
@@ -28,6 +31,15 @@ SCENARIOS = {
     "trot": ((0.2, b"gait trot\r\n"), (0.1, b"walk 2.5 0 4 3 30 3\r\n"), (6.0, None)),
     "keys": ((0.2, b"5"), (0.1, b"G"), (1.5, b"S"), (2.0, b"L"), (1.0, b"S"), (2.0, None)),
 }
+# Sessions with the heading hold on: an IMU (DriftIMU) whose gyro reads 1 deg/s more once the
+# first command is sent than at rest, so the hold steers against it; "turn" measures with it.
+HELD = {
+    "held_walk": ((0.8, b"walk 2.5 0 0 3 30 2\r\n"), (6.0, None)),
+    "held_keys": ((0.8, b"5"), (0.1, b"G"), (1.5, b"S"), (2.0, b"L"), (1.0, b"S"), (2.0, None)),
+    "held_trot": ((0.8, b"gait trot\r\n"), (0.1, b"walk 2.5 0 4 3 30 2\r\n"), (6.0, None)),
+    "held_turn": ((0.8, b"turn 30\r\n"), (6.0, b"status\r\n"), (0.1, None)),
+}
+SCENARIOS.update(HELD)
 # Benchmark scenarios: the commands that keep the robot busy while its ticks are measured
 # (the next one is sent, outside the measurement, whenever the robot is idle).
 BENCH = {
@@ -36,6 +48,9 @@ BENCH = {
     "turning": (b"walk 2 0 6 3 30\r\n",),
     "posing": (b"pose 1 -1 0.5 12 5 -4 10\r\n", b"pose -1 1 -0.5 -12 -5 4 10\r\n"),
     "trotting": (b"gait trot\r\n", b"walk 2.5 0 0 3 30\r\n"),
+    # The heading hold on (a DriftIMU turning 1 deg/s once walking: a correction every segment).
+    "walking held": (b"walk 2.5 0 0 3 30\r\n",),
+    "trotting held": (b"gait trot\r\n", b"walk 2.5 0 0 3 30\r\n"),
 }
 
 
@@ -110,6 +125,47 @@ class FakeClock:
         return self.ms * 1000
 
 
+class DriftIMU:
+    """An I2C bus with an MPU-6050 at 0x68 that allocates nothing: 8 gyro Z FIFO samples per read
+    of `rate` LSB (131 per deg/s) with a 1-LSB dither, the accelerometer 1 g up."""
+
+    def __init__(self):
+        self.regs = bytearray(128)
+        self.regs[0x75] = 0x68
+        self.rate = 0
+        self.k = 0
+
+    def writeto_mem(self, addr, reg, buf):
+        self.regs[reg] = buf[0]
+
+    def readfrom_mem_into(self, addr, reg, buf):
+        if reg == 0x72:  # FIFO count: 16 bytes
+            buf[0] = 0
+            buf[1] = 16
+        elif reg == 0x74:
+            for i in range(0, len(buf), 2):
+                self.k ^= 1
+                v = (self.rate + self.k) & 0xFFFF
+                buf[i] = v >> 8
+                buf[i + 1] = v & 0xFF
+        elif reg == 0x3B:
+            for i in range(len(buf)):
+                buf[i] = 0
+            buf[4] = 0x40
+        else:
+            for i in range(len(buf)):
+                buf[i] = self.regs[reg + i]
+
+
+def attach_imu(ctl):
+    """The heading hold on ctl with a DriftIMU, as main.py attaches a real one -> the chip."""
+    chip = DriftIMU()
+    hd = heading.Heading(mpu6050.MPU6050(chip), ctl.cfg.tick_hz)
+    hd.start()
+    ctl.steer = steer.Steer(ctl, hd)
+    return chip
+
+
 def make(keep_frames=True, hz=25, with_health=False):
     """A controller and its phone layer, standing up, on a fake clock with recording bus and replies.
 
@@ -142,6 +198,7 @@ def advance(ctl, phone, clock, seconds):
 def run_scenario(name):
     """-> (frames as hex strings, reply lines) of one scripted session."""
     ctl, phone, clock, uart, replies = make()
+    chip = attach_imu(ctl) if name in HELD else None
     advance(ctl, phone, clock, 2.7)  # stand up
     del uart.out[:]
     del replies[:]
@@ -149,6 +206,8 @@ def run_scenario(name):
         advance(ctl, phone, clock, wait)
         if data is not None:
             phone.feed(data, clock.ms)
+            if chip is not None:
+                chip.rate = 131
     return [hexlify(f) for f in uart.out], replies
 
 
@@ -163,7 +222,8 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
     The collector is paused while measuring, so gc.mem_alloc() differences count every
     byte the ticks allocate; command parsing between ticks is not counted."""
     ctl, phone, clock, uart, replies = make(keep_frames=False, hz=hz, with_health=True)
-    advance(ctl, phone, clock, 2.7)
+    chip = attach_imu(ctl) if name.endswith(" held") else None
+    advance(ctl, phone, clock, 3.5 if chip else 2.7)  # with an IMU: its bias at rest too
     phone.timeout_ms = 0  # no deadman: the scenario runs without input
     commands = BENCH[name]
     period = 1000 // hz
@@ -174,6 +234,8 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
         if commands and ctl.mode == "idle":
             phone.feed(commands[sent % len(commands)], clock.ms)
             sent += 1
+            if chip is not None:
+                chip.rate = 131
         clock.ms += period
         gc.collect()
         gc.disable()

@@ -66,7 +66,7 @@ class Simulation:
 
     def __init__(self, actions, seconds=None, physics="none", zero_error=0, seed=0,
                  tcp=None, video=False, flash_dir=None, board=None, servo_baud=None,
-                 imu="mpu6050", view=None, link=None):
+                 imu="none", view=None, link=None):
         self.actions = list(actions)
         self.board_overrides = dict(board or {})  # board.py values changed for this run
         self.servo_baud = servo_baud  # bit rate the servos were set to (None: board.SERVO_BAUD)
@@ -104,8 +104,10 @@ class Simulation:
         self.final_mode = None
         self.cycles_cut = 0
         self.status = {}       # the last `status` reply the script asked for, as key=value
-        # The twin carries an MPU-6050 on the board's I2C (errors drawn from the seed); the
-        # kinematic body has no IMU (the firmware runs open loop, as with --imu none).
+        # imu="mpu6050": the twin carries an MPU-6050 on the board's I2C (errors drawn from the
+        # seed; the command line's default). "none" (the default here, so that the benches'
+        # open-loop figures stay what they were): no chip answers. The kinematic body never has
+        # one (the firmware runs open loop).
         self.imu = imu
         self.imu_model = None
 

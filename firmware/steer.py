@@ -1,0 +1,243 @@
+"""Heading hold and gyro turns: a target heading, a bounded turn correction per gait segment, falls."""
+import gait
+import heading
+from controller import IDLE, RELAXED
+from mpu6050 import LSB_PER_DPS
+
+BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
+KP = 0.8          # share of the heading error the correction turns away over one cycle
+KI = 0.05         # integral gain per segment (servo zero errors make a steady turn)
+TURN_W = 8.0      # deg per step at most while turning in place (the L/R keys' turn)
+TRIM_DEG = 0.4    # a turn ends within this (gyro), else one more short turn ...
+MAX_TRIMS = 3     # ... at most this many
+
+
+def _clamp(v, b):
+    return b if v > b else (-b if v < -b else v)
+
+
+class Steer:
+    """Owned by the controller: tick() every tick before the gait runs, asked() for every walk
+    asked, begin() when the gait takes it, walk_done() when it ends, drop() when the robot stops."""
+
+    def __init__(self, ctl, heading):
+        self.ctl = ctl
+        self.hd = heading
+        self.hold = True      # `heading hold` (default) / `heading free`
+        self.active = False   # correcting the walk under way
+        self.target = 0       # heading units
+        self.turn = None      # (target units, degrees asked or None, cycles) while turning in place
+        self.trims = 0
+        self.turning_walk = False  # this module is starting a turn's walk
+        self.bound = BOUND
+        self.c = 0.0
+        self.integral = 0.0
+        self._x = self._y = self._w = 0.0
+        self._key = None      # the walk whose correction bound was measured
+        self._first = True
+        # Gaits keep the points they were given (the trot until each foot's next stance):
+        # corrections rotate through three sets instead of overwriting the one in use.
+        self._bufs = [([[0.0] * 3 for _ in range(4)], [[0.0] * 3 for _ in range(4)])
+                      for _ in range(3)]
+        self._buf = 0
+
+    def engaged(self):
+        hd = self.hd
+        return hd.ok and hd.calibrated
+
+    def holding(self):
+        return self.hold and self.engaged()
+
+    def tick(self):
+        """From the controller's tick: read the IMU (bias while still, falls, failures), then
+        correct the walk at a gait segment's start."""
+        hd = self.hd
+        if not hd.ok:
+            return
+        ctl = self.ctl
+        m = ctl.mode
+        ev = hd.update(ctl.motion is None and (m == IDLE or m == RELAXED))
+        if ev:
+            self.imu_event(ev)
+        if self.active and ctl.torque:
+            self.before_update()
+
+    def asked(self, x, y, w, z):
+        """The controller validated walk x y w at lift z (a phone walk ends a turn)."""
+        if self.turn is not None and not self.turning_walk:
+            self.turn = None  # the phone's walk takes over from a turn (or a heading trim)
+        self._x, self._y, self._w = x, y, w
+        if self.holding() and self.turn is None:
+            key = (x, y, w, z, self.ctl.kin.version)
+            if key != self._key:
+                self._key = key
+                self.bound = self.envelope(self.ctl.kin, self.ctl.home, x, y, w, z)
+
+    def envelope(self, kin, home, x, y, w, z):
+        """The largest correction bound (deg) that keeps the walk reachable both ways."""
+        b = BOUND
+        while b >= 0.5:
+            ok = True
+            for s in (b, -b):
+                if not -30 <= w + s <= 30:
+                    ok = False
+                    break
+                front, rear = gait.walk_points(home, x, y, w + s)
+                if gait.check_walk(kin, home, front, rear, z):
+                    ok = False
+                    break
+            if ok:
+                return b
+            b *= 0.5
+        return 0.0
+
+    def begin(self, renew):
+        """The gait took the asked walk (renew: a walk under way; its target is kept)."""
+        if not self.holding() or self.turn is not None:
+            self.active = False  # a turn walks its planned cycles, measured when they end
+            return
+        hd = self.hd
+        if not (renew and self.active):
+            self.target = hd.yaw
+            self.integral = 0.0
+            self._first = True
+        self.c = 0.0  # the gait has just taken the walk as asked: correct it afresh
+        g = self.ctl.gait
+        self._step = hd.units(self._w * g.cycle_distance / g.segments)
+        self.active = True
+
+    def before_update(self):
+        """At each gait segment start: advance the target by the nominal turn, correct the step."""
+        g = self.ctl.gait
+        if not self.active or self.ctl.motion is not g or not g.segment_due():
+            return
+        hd = self.hd
+        if not self._first:
+            self.target = hd.wrap(self.target + self._step)
+        self._first = False
+        e = hd.degrees(hd.wrap(self.target - hd.yaw))
+        cd = g.cycle_distance
+        self.integral = _clamp(self.integral + KI * e / cd, self.bound)
+        self._apply(g, self._w + _clamp(KP * e / cd + self.integral, self.bound))
+
+    def _apply(self, g, w):
+        if abs(w - self._w - self.c) < 0.05:
+            return
+        self.c = w - self._w
+        self._buf = (self._buf + 1) % 3
+        front, rear = self._bufs[self._buf]
+        gait.walk_points(self.ctl.home, self._x, self._y, w, front, rear)
+        g.set_maneuver(front, rear, g.lift, g.speed)
+
+    def remaining(self):
+        hd = self.hd
+        return hd.degrees(hd.wrap(self.turn[0] - hd.yaw))
+
+    def start_turn(self, deg, speed):
+        """`turn DEG`: an error text, or None once the turn started."""
+        if not self.engaged():
+            return "turn needs the IMU (%s)" % (self.hd.failure or "bias not measured yet")
+        hd = self.hd
+        self.turn = (hd.wrap(hd.yaw + hd.units(deg)), deg, 0)
+        self.trims = 0
+        self.turn_speed = speed
+        return self._turn_walk(deg)
+
+    def _turn_walk(self, deg):
+        """Whole cycles at most TURN_W per step that turn `deg` as planned (the gait closes its
+        last step exactly); what slip takes away is measured after and turned again."""
+        cd = self.ctl.gait.cycle_distance
+        cycles = int(abs(deg) / (cd * TURN_W)) + 1
+        self.turning_walk = True
+        try:
+            self.ctl.walk(0.0, 0.0, deg / (cd * cycles), self.ctl.cfg.step_lift, self.turn_speed,
+                          cycles)
+        except Exception as e:  # Refused: unreachable, or the robot cannot walk now
+            self.turn = None
+            return str(e)
+        finally:
+            self.turning_walk = False
+        return None
+
+    def walk_done(self):
+        """The gait finished. True when this module goes on (one more trim) or sent the notice:
+        a held walk that ended off its target and a `turn` short of its own are turned in place
+        until the gyro agrees (at most MAX_TRIMS short turns)."""
+        g = self.ctl.gait
+        if self.active and not self._first:
+            self.target = self.hd.wrap(self.target + self._step)  # the last segment's turn
+        if self.active and self.turn is None and self.ctl.pending_walk is None:
+            self.turn = (self.target, None, g.cycles_done)
+            self.trims = 0
+            self.turn_speed = g.speed
+        self.active = False
+        if self.turn is None:
+            return False
+        r = self.remaining()
+        if abs(r) > TRIM_DEG and self.trims < MAX_TRIMS and self.engaged():
+            self.trims += 1
+            if self._turn_walk(r) is None:
+                return True
+        turn = self.turn
+        self.turn = None
+        if turn[1] is None:
+            self.ctl.walk_done(turn[2])
+        else:
+            self.ctl.notify("turn done: %.1f of %.1f deg (gyro)" % (turn[1] - r, turn[1]))
+        return True
+
+    def drop(self):
+        """Stop correcting (IMU failed, heading free, the robot stopped): the walk goes on as asked."""
+        if self.turn is not None:
+            self.turn = None
+            if self.ctl.motion is self.ctl.gait:
+                self.ctl.gait.stop()
+        if self.active and self.c and self.ctl.motion is self.ctl.gait:
+            self._apply(self.ctl.gait, self._w)  # back to the walk as asked
+        self.active = False
+        self.c = 0.0
+
+    # ---- the IMU's events and the phone's commands ------------------------------------
+
+    def imu_event(self, ev):
+        """From the tick: the IMU just failed (open loop from here) or the robot fell."""
+        ctl = self.ctl
+        if ev == heading.FELL:
+            if ctl.torque:
+                ctl.relax()
+                ctl.faults_reported += 1
+                ctl.notify("fault: fell over (torque off)")
+            return
+        was = self.active or self.turn is not None
+        self.drop()
+        ctl.notify("warning: imu %s: heading hold off, open loop%s" % (
+            self.hd.failure, " (the walk goes on)" if was else ""))
+
+    def set_hold(self, on):
+        """`heading hold|free` -> None, or why the hold cannot be on."""
+        if not on:
+            self.hold = False
+            self.drop()
+            return None
+        if not self.engaged():
+            return "heading hold needs the IMU (%s)" % (self.hd.failure or "bias not measured yet")
+        self.hold = True
+        return None
+
+    def status_text(self):
+        """What `status` adds: the heading and the hold, when the IMU works."""
+        hd = self.hd
+        if not hd.ok:
+            return ""
+        return " heading=%.1f hold=%s" % (hd.degrees(hd.yaw), "on" if self.holding() else "off")
+
+    def report(self):
+        """`imu`: present, bias, heading, tilt, errors."""
+        hd = self.hd
+        if not hd.ok:
+            return "imu off: %s; errors=%d; open loop" % (hd.failure, hd.errors)
+        roll, pitch = heading.tilt_degrees(hd.imu)
+        return ("imu mpu6050 heading=%.2f bias=%.3f deg/s calibrated=%s roll=%.1f pitch=%.1f "
+                "errors=%d hold=%s" % (hd.degrees(hd.yaw), hd.bias16 / (16 * LSB_PER_DPS),
+                                       "yes" if hd.calibrated else "no", roll, pitch, hd.errors,
+                                       "on" if self.holding() else "off"))
