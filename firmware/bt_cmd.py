@@ -38,6 +38,7 @@ TABLE = (
     ("gait", 1, (("gait", ("dualpod", "crawl", "trot")),)),
     ("torque", 1, (("torque", ("on", "off")),)),
     ("rate", 1, (("hz", (25, 50, 100)),)),
+    ("baud", 1, (("bps", (57600, 1000000)),)),
     ("jog", 2, (_ID, ("delta", -100, 100, "", 1))),
     ("set", 2, (_ID, _ADDR)),
     ("dir", 2, (_ID, ("sign", (-1, 1)))),

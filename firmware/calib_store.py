@@ -12,7 +12,8 @@ MAX_FILE_BYTES = 2048  # a valid file is about 400 bytes; anything bigger is not
 # is appended here with required False (a scalar has length 0), so older files stay valid;
 # RobotConfig.calibration() and apply_calibration() carry its value.
 FIELDS = (("centres", N_SERVOS, True), ("directions", N_SERVOS, True),
-          ("limits_min", N_SERVOS, True), ("limits_max", N_SERVOS, True))
+          ("limits_min", N_SERVOS, True), ("limits_max", N_SERVOS, True),
+          ("servo_baud", 0, False))  # the servo bus rate, tried first at the next boot
 KEYS = tuple([f[0] for f in FIELDS if f[2]])
 _DIR = 0x4000  # S_IFDIR in os.stat()[0]
 
@@ -26,7 +27,7 @@ OUT_OF_RANGE = "out of range"  # checksum fine but RobotConfig.apply_calibration
 
 # File layout (ASCII, one line, keys in this order, newline at the end):
 #   {"format": 1, "crc32": 1234567890, "calib": {"centres": [..12..], "directions": [...],
-#    "limits_min": [...], "limits_max": [...]}}
+#    "limits_min": [...], "limits_max": [...], "servo_baud": 57600}}
 # crc32 is CRC-32 (IEEE, as zlib.crc32) of _payload_text(calib), the canonical text of the
 # "calib" object, which is exactly what save() writes for it. Every complete file ends with "}\n":
 # JSON that does not parse and lacks that ending was cut short ("partial"), otherwise "corrupt".

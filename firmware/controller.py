@@ -6,7 +6,7 @@ import poses
 from robot_config import LEG_NAMES
 from servo_out import ServoOut
 from trajectory import FootTrajectories
-from compat import ticks_us
+from compat import ticks_us, unload
 from math import ceil
 from tick import Ticker
 
@@ -84,6 +84,9 @@ class Controller(Ticker):
         self.slow = False  # servo moving speed limited (stand-up)
         self.fault = None  # latched reason of the last fault, cleared by stand
         self.on_rate = None  # main.py re-arms the timer through this
+        self.on_baud = None  # main.py switches the servo UART's bit rate through this (baud.change)
+        self.bus_paused = False  # the baud switch owns the bus: ticks send nothing
+        self._since_read = 0  # ticks since the last health read
         self.faults_reported = 0
         self.health_fault = None  # latched (servo id, reason) until the cause is gone
         self.steer = None  # steer.Steer (heading, hold, turns, falls) once main.py probed the IMU
@@ -92,6 +95,8 @@ class Controller(Ticker):
     # ---- the control tick -------------------------------------------------------------
 
     def _step(self):
+        if self.bus_paused:  # the baud switch owns the servo bus
+            return
         if self.steer is not None:
             self.steer.tick()  # the IMU's reading (falls, failures); the hold corrects the walk
         if not self.torque:
@@ -120,9 +125,16 @@ class Controller(Ticker):
                 self.notify("standing")
                 self._start_pending()
         # Feed-forward is per gait: a moving speed from the motion instead of full speed.
-        self.out.send(speed, self.mode == WALK and self.gait.feed_forward)
+        out = self.out
+        room = out.send(speed, self.mode == WALK and self.gait.feed_forward,
+                        self._since_read + 1 >= out.read_every)
         if self.health is not None:
-            self._check_health()
+            if room:
+                self._since_read = 0
+                out.bus_us += out.read_us
+                self._check_health()
+            else:
+                self._since_read += 1
 
     def _check_health(self):
         """Read one servo in the gap after the SYNC WRITE; stop on a fault, recover after."""
@@ -394,7 +406,11 @@ class Controller(Ticker):
         """Control rate 25, 50 or 100 Hz, when the servo bus can carry it."""
         if hz not in RATES:
             raise Refused("rate must be 25, 50 or 100 Hz")
-        bad = self.out.rate_problem(hz, self.health is not None)
+        import baud  # the bus budget, loaded for the check and released after it
+        try:
+            bad = baud.rate_problem(self, hz)
+        finally:
+            unload("baud")
         if bad:
             raise Refused(bad)
         if self.mode in MOVING:

@@ -27,6 +27,16 @@ def load_calibration(cfg):
         unload("calib_store")
 
 
+def find_servos(bus, cfg, set_uart):
+    """The servos at the rate saved with the calibration, else the board's, or the other one
+    -> the boot notice saying which; baud is released after it."""
+    import baud
+    try:
+        return baud.boot(bus, cfg, cfg.saved_baud or board.SERVO_BAUD, set_uart)
+    finally:
+        unload("baud")
+
+
 def run():
     micropython.alloc_emergency_exception_buf(128)
     button = machine.Pin(board.BUTTON, machine.Pin.IN, machine.Pin.PULL_DOWN)
@@ -49,15 +59,22 @@ def run():
             buzzer.value(1)
             beep_until[0] = ticks_ms() + 200
 
+    def set_servo_baud(bps):
+        servo_uart.init(bps, timeout=0, rxbuf=256)
+        bus.baud = bps
+
     cfg = RobotConfig()
     cfg.tick_hz = board.TICK_HZ
     cfg.servo_baud = board.SERVO_BAUD
     status, message = load_calibration(cfg)
+    servos = find_servos(bus, cfg, set_servo_baud)
     mon = health.HealthMonitor(cfg, bus, board.MIN_VOLTAGE, board.MAX_TEMPERATURE)
     ctl = Controller(cfg, bus, send_line, ticks_ms, health=mon)
     phone = Phone(ctl, send_line)
     if status != "saved":
         ctl.notify("warning: %s" % message)
+    ctl.notify(servos)
+    ctl.on_baud = set_servo_baud
     if board.IMU_I2C is not None:
         i2c = machine.I2C(board.IMU_I2C, freq=board.IMU_FREQ)
         hd = heading.Heading(mpu6050.MPU6050(i2c, board.IMU_ADDR), cfg.tick_hz)

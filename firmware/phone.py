@@ -46,6 +46,7 @@ class Phone:
         self.handlers = {
             "walk": self.walk, "stop": self.stop, "stand": self.stand, "pose": self.pose,
             "speed": self.speed, "gait": self.gait, "timeout": self.timeout, "rate": self.rate,
+            "baud": self.baud,
             "status": self.status, "estop": self.estop, "relax": self.relax,
             "torque": self.torque, "help": self.help, "turn": self.turn,
             "heading": self.heading, "imu": self.imu,
@@ -162,6 +163,13 @@ class Phone:
     def rate(self, a):
         self.ctl.set_rate(a[0])
         return ok("rate %d Hz" % a[0])
+
+    def baud(self, a):
+        import baud  # loaded for the command and released after it, as the calibration commands
+        try:
+            return ok(baud.command(self.ctl, int(a[0]), self.calib_path))
+        finally:
+            unload("baud", "calib_store")
 
     def status(self, a):
         c = self.ctl

@@ -11,6 +11,7 @@ N_SERVOS = 12
 
 UNITS_PER_DEG = 1023 / 300  # RX-28: 0..1023 over 0..300 degrees, 512 = centre
 POSITION_MAX = 1023
+SERVO_RATES = (57600, 1000000)  # servo bus bit rates: the RX-28 as sold, and its fastest
 
 # Servo IDs per leg (coxa, femur, tibia), thesis table 3.1.
 DEFAULT_IDS = ((3, 2, 1), (9, 8, 7), (12, 11, 10), (6, 5, 4))
@@ -60,6 +61,7 @@ class RobotConfig:
             self.limits_max.append(hi)
         self.tick_hz = 25
         self.servo_baud = 57600
+        self.saved_baud = None  # the rate calib.json holds (calib_store.load), tried first at boot
         self.walk_speed = 30.0  # cm/s, foot speed of the trajectory
         self.step_lift = 3.0    # cm, default swing height z
         self.max_reach_margin = 0.0  # cm kept off full leg extension
@@ -76,9 +78,10 @@ class RobotConfig:
         return -1
 
     def calibration(self):
-        """The per-servo calibration as plain data (for storage)."""
+        """The per-servo calibration and the servo bus rate as plain data (for storage)."""
         return {"centres": list(self.centres), "directions": list(self.directions),
-                "limits_min": list(self.limits_min), "limits_max": list(self.limits_max)}
+                "limits_min": list(self.limits_min), "limits_max": list(self.limits_max),
+                "servo_baud": self.servo_baud}
 
     def apply_calibration(self, data):
         """Take centres/directions/limits from a dict; returns None or an error string.
@@ -93,6 +96,9 @@ class RobotConfig:
                 if not isinstance(v, int) or isinstance(v, bool):
                     return "%s must be whole numbers" % key
             new[key] = list(vals)
+        bps = data.get("servo_baud", self.servo_baud)
+        if bps not in SERVO_RATES or isinstance(bps, bool):
+            return "servo_baud must be %s" % " or ".join([str(b) for b in SERVO_RATES])
         for n in range(N_SERVOS):
             sid = self.servo_ids[n]
             lo, hi, c = new["limits_min"][n], new["limits_max"][n], new["centres"][n]
@@ -104,4 +110,7 @@ class RobotConfig:
                 return "servo %d: centre %d outside its limits %d..%d" % (sid, c, lo, hi)
         for key in new:
             setattr(self, key, new[key])
+        # The rate a file holds is where to look for the servos at boot; the live rate
+        # (servo_baud) changes only when the bus really switched (main.py, `baud`).
+        self.saved_baud = bps
         return None

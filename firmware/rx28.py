@@ -214,29 +214,33 @@ def build_sync_write(buf, addr, data_len, ids, data):
 
 
 class SyncPositionFrame:
-    """Preallocated SYNC WRITE of goal position + moving speed (address 30, 4 bytes per servo)."""
+    """Preallocated SYNC WRITE from address 30: goal position + moving speed (4 bytes per servo,
+    68 bytes for 12) or, with speed=False, goal position only (2 bytes per servo, 44 bytes)."""
 
-    def __init__(self, ids):
+    def __init__(self, ids, speed=True):
         n = _length(ids)
-        if n < 1 or sync_write_len(n, 4) > MAX_PACKET or not _ids_ok(ids, n):
+        self.width = 4 if speed else 2
+        if n < 1 or sync_write_len(n, self.width) > MAX_PACKET or not _ids_ok(ids, n):
             raise ValueError("bad servo id list")
         self.ids = tuple(ids)
         self.count = n
-        self.length = sync_write_len(n, 4)
+        self.length = sync_write_len(n, self.width)
         self.buf = bytearray(self.length)
-        build_sync_write(self.buf, GOAL_POSITION, 4, self.ids, bytearray(4 * n))
+        build_sync_write(self.buf, GOAL_POSITION, self.width, self.ids, bytearray(self.width * n))
         self._unset = (1 << n) - 1  # servos never set: their zeros must not reach the bus
 
-    def set(self, index, position, speed):
+    def set(self, index, position, speed=0):
+        """Servo index's goal (and moving speed, in a frame that carries it) -> False if refused."""
         if not (in_range(index, 0, self.count - 1) and in_range(position, 0, POSITION_MAX)
                 and in_range(speed, 0, SPEED_MAX)):
             return False
         b = self.buf
-        o = 8 + 5 * index
+        o = 8 + (self.width + 1) * index
         b[o] = position & 0xFF
         b[o + 1] = position >> 8
-        b[o + 2] = speed & 0xFF
-        b[o + 3] = speed >> 8
+        if self.width == 4:
+            b[o + 2] = speed & 0xFF
+            b[o + 3] = speed >> 8
         self._unset &= ~(1 << index)
         return True
 
@@ -254,7 +258,7 @@ class SyncPositionFrame:
     def position(self, index):
         if not in_range(index, 0, self.count - 1):
             return -1
-        o = 8 + 5 * index
+        o = 8 + (self.width + 1) * index
         return self.buf[o] | (self.buf[o + 1] << 8)
 
 

@@ -1,59 +1,81 @@
-"""Servo output: the tick's servo values -> one SYNC WRITE (with feed-forward speeds); bus time and rate budget."""
+"""Servo output: the tick's servo values -> a goal-position SYNC WRITE (speeds only when they change),
+and the bus plan of a tick with its health READ (baud.budget says which rates fit)."""
 import rx28
 
 HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us)
-COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4, for `rate`
+COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4 (the rate budget)
+READS_PER_SECOND = 2       # every servo's health is read at least this often
+POS_BYTES = rx28.sync_write_len(12, 2)    # 44: goal positions only
+SPEED_BYTES = rx28.sync_write_len(12, 4)  # 68: goal positions + moving speeds
+
+
+def health_us(baud):
+    """Bus time of one health READ: request, the servo's return delay, reply (4 bytes)."""
+    return rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
 
 
 class ServoOut:
-    """The 12 servo values of the tick (`units`, written by the IK) and the frame that sends them."""
+    """The 12 servo values of the tick (`units`, written by the IK) and the frames that send them."""
 
     def __init__(self, cfg, bus):
         self.cfg = cfg
         self.bus = bus
         self.units = [0] * 12
         self._sent = [0] * 12  # servo values of the last frame
-        self.frame = rx28.SyncPositionFrame(cfg.servo_ids)
+        self._want = [0] * 12  # moving speeds of this tick
+        self._held = [-1] * 12  # moving speed each servo holds (-1: never written)
+        self.pos_frame = rx28.SyncPositionFrame(cfg.servo_ids, speed=False)
+        self.speed_frame = rx28.SyncPositionFrame(cfg.servo_ids)
         self.frames = 0  # frames sent
-        self.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), cfg.servo_baud)
+        self.speed_frames = 0  # of which carried moving speeds
         self.retime()
+        self.bus_us = self.pos_us  # bus time of the last tick (frame + health read)
 
     def retime(self):
-        """Moving speed per servo unit moved in one tick, x 256 (after a rate change): 0.2933 deg
-        per unit, 0.666 deg/s per moving-speed unit (0.111 rpm)."""
-        self._ff_gain = int(256 * 0.2933 / (0.666 * self.cfg.period) + 0.5)
+        """After a rate or baud change: the feed-forward gain (moving speed per servo unit moved
+        in one tick, x 256: 0.2933 deg per unit, 0.666 deg/s per moving-speed unit) and the bus
+        plan: frame and read times, whether a speed write leaves room for the read, and how
+        many ticks may pass between reads (every servo read READS_PER_SECOND times a second)."""
+        cfg = self.cfg
+        self._ff_gain = int(256 * 0.2933 / (0.666 * cfg.period) + 0.5)
+        baud = cfg.servo_baud
+        self.pos_us = rx28.wire_us(POS_BYTES, baud)
+        self.speed_us = rx28.wire_us(SPEED_BYTES, baud)
+        self.read_us = health_us(baud)
+        room = 1000000 // cfg.tick_hz - COMPUTE_BUDGET_US - self.pos_us
+        self.speed_and_read = room >= self.speed_us - self.pos_us + self.read_us
+        every = cfg.tick_hz // (READS_PER_SECOND * len(cfg.servo_ids))
+        self.read_every = every if every > 1 else 1
 
-    def send(self, speed, ff):
-        """One SYNC WRITE of every servo value at moving speed `speed`, or with ff at the speed
-        that makes each servo arrive at its goal just as the next tick starts (0 = full speed)."""
-        frame, units, prev = self.frame, self.units, self._sent
+    def send(self, speed, ff, read_due):
+        """One SYNC WRITE of every servo value. Moving speeds (`speed`, or with ff the speed that
+        makes each servo arrive at its goal just as the next tick starts; 0 = full speed) go
+        out only when a servo's differs from the one it holds, and not on a tick whose health
+        read is due unless both fit. -> True when the tick has room for the health read."""
+        units, prev = self.units, self._sent
+        want, held = self._want, self._held  # (4 names at once would build a tuple per tick)
+        changed = False
         for n in range(12):
             u = units[n]
             if ff:
                 d = u - prev[n] if u > prev[n] else prev[n] - u
                 speed = (d * self._ff_gain) >> 8
                 speed = 1 if speed < 1 else (rx28.SPEED_MAX if speed > rx28.SPEED_MAX else speed)
-            frame.set(n, u, speed)
+            want[n] = speed
+            if speed != held[n]:
+                changed = True
             prev[n] = u
+        with_speed = changed and (self.speed_and_read or not read_due)
+        frame = self.speed_frame if with_speed else self.pos_frame
+        for n in range(12):
+            frame.set(n, units[n], want[n])
         buf = frame.seal()  # None only if a servo value was refused (never set)
         if buf is not None and self.bus is not None:
             self.bus.send(buf, len(buf))
             self.frames += 1
-
-    def tick_bus_us(self, health):
-        """Bus time of one tick: the SYNC WRITE, plus with health on the READ of one servo
-        (request, the servo's return delay, reply)."""
-        if not health:
-            return self.bus_us
-        baud = self.cfg.servo_baud
-        return self.bus_us + rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
-
-    def rate_problem(self, hz, health):
-        """Why a tick rate of hz does not fit the bus and the compute budget, or None."""
-        bus = self.tick_bus_us(health)
-        need = bus + COMPUTE_BUDGET_US
-        period = 1000000 // hz
-        if need <= period:
-            return None
-        return "rate %d Hz needs %d us per tick (bus %d + compute %d) but the period is %d us; raise the servo baud" % (
-            hz, need, bus, COMPUTE_BUDGET_US, period)
+            if with_speed:
+                self.speed_frames += 1
+                for n in range(12):
+                    held[n] = want[n]
+        self.bus_us = self.speed_us if with_speed else self.pos_us
+        return self.speed_and_read or not with_speed

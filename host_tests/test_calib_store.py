@@ -56,6 +56,7 @@ def test_round_trip(tmp_path):
     assert cfg.calibration() == src.calibration() != DEFAULTS
     doc = json.loads(open(path).read())
     assert doc["format"] == cs.FORMAT_VERSION and doc["calib"] == src.calibration()
+    assert doc["calib"]["servo_baud"] == 57600
 
 
 def test_save_replaces_existing_file(tmp_path):
@@ -204,7 +205,8 @@ def test_boot_with_a_stance_breaking_file_warns_and_stands_on_the_built_in_value
     notices = [n for n in m["notices"] if not n.startswith("! warning: no IMU")]  # the kinematic body has none
     warnings = [n for n in notices if n.startswith("! warning:")]
     assert len(warnings) == 1 and "default stance unreachable" in warnings[0], m["notices"]
-    assert notices[1:3] == ["! torque on, standing up", "! standing"]
+    assert notices[1:4] == ["! servos at 57600 baud (12 answer)", "! torque on, standing up",
+                            "! standing"]
     calib = next(r for r in m["replies"] if r.startswith("ok id:centre"))
     assert " 2:393-[" in calib  # servo 2 (right front femur): built-in centre and limits
 
@@ -243,17 +245,17 @@ def test_a_stray_temp_directory_is_reported_as_what_it_is(tmp_path):
     assert cfg.calibration() == DEFAULTS
 
 
-def test_format_takes_new_optional_fields(tmp_path, monkeypatch):
-    """A field appended to FIELDS (as the servo baud rate will be) is written and checked when
-    present; files without it stay valid."""
-    old = cs._file_text(RobotConfig().calibration())
-    monkeypatch.setattr(cs, "FIELDS", cs.FIELDS + (("servo_baud", 0, False),))
+def test_format_takes_the_optional_servo_baud(tmp_path):
+    """servo_baud, appended to FIELDS, is written and checked when present; files written
+    before it (without it) stay valid."""
     calib = RobotConfig().calibration()
-    assert cs._file_text(calib) == old
-    calib["servo_baud"] = 57600
     text = cs._file_text(calib)
     assert text.endswith(', "limits_max": %s, "servo_baud": 57600}}\n' % cs._value_text(calib["limits_max"]))
     assert cs._check_calib(calib) is None
+    old_calib = dict(calib)
+    del old_calib["servo_baud"]
+    old = cs._file_text(old_calib)
+    assert '"servo_baud"' not in old and cs._check_calib(old_calib) is None
     calib["servo_baud"] = 1.5
     assert cs._check_calib(calib) == "servo_baud must be whole numbers"
     path = str(tmp_path / "calib.json")
@@ -355,3 +357,40 @@ def test_under_micropython():
     assert res["recover"] == "saved" and res["c3"] == default0 + 3
     assert res["files"] == ["tmp_calib.json"]
     assert res["factory"] is None and res["c3f"] == default0
+
+
+def _file_with(calib):
+    payload = cs._payload_text(calib)
+    return ('{"format": 1, "crc32": %d, "calib": %s}\n' % (cs.crc32(payload), payload)).encode()
+
+
+def test_servo_baud_is_saved_and_loaded_as_the_rate_to_try_first(tmp_path):
+    path = str(tmp_path / "calib.json")
+    src = custom_cfg()
+    src.servo_baud = 1000000
+    assert cs.save(src, path) is None
+    cfg = RobotConfig()
+    assert cs.load(cfg, path)[0] == "saved"
+    # the boot search sets the live rate; revert/load never switches the bus by itself
+    assert cfg.saved_baud == 1000000 and cfg.servo_baud == 57600
+
+
+def test_a_file_without_servo_baud_still_loads_and_boot_looks_at_the_current_rate(tmp_path):
+    calib = custom_cfg().calibration()
+    del calib["servo_baud"]
+    (status, _), cfg = load_bytes(tmp_path, _file_with(calib))
+    assert status == "saved" and cfg.saved_baud == cfg.servo_baud == 57600
+    assert cfg.calibration() == custom_cfg().calibration()
+
+
+@pytest.mark.parametrize("bps,status", [(9600, "out of range"), (115200, "out of range"),
+                                        (-1, "out of range"), ("57600", "corrupt"),
+                                        (True, "corrupt"), (57600.0, "corrupt")])
+def test_a_servo_baud_we_cannot_run_is_refused_and_changes_nothing(tmp_path, bps, status):
+    text = cs._payload_text(custom_cfg().calibration())
+    payload = text[:text.index(', "servo_baud"')] + ', "servo_baud": %s}' % json.dumps(bps)
+    data = ('{"format": 1, "crc32": %d, "calib": %s}\n' % (cs.crc32(payload), payload)).encode()
+    (got, msg), cfg = load_bytes(tmp_path, data)
+    assert got == status and "servo_baud" in msg
+    assert cfg.calibration() == DEFAULTS and cfg.servo_baud == 57600
+    assert cfg.saved_baud is None

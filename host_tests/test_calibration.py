@@ -225,13 +225,16 @@ def test_scripted_servo_faults_in_the_simulator():
 
 def test_rate_is_refused_when_the_bus_cannot_carry_it(tmp_path):
     rig = Rig(tmp_path)
-    # 57600 baud: SYNC WRITE 11.8 ms + health read 3.6 ms + 6 ms compute > 20 ms
-    assert rig.say("rate 50") == ("err rate 50 Hz needs 21432 us per tick (bus 15432 + compute 6000) "
-                                  "but the period is 20000 us; raise the servo baud")
-    assert rig.say("rate 100").startswith("err rate 100 Hz needs")
+    # 57600 baud: goal frame 7.6 ms + health read 3.6 ms, or goal+speed frame 11.8 ms, + 6 ms
+    # compute fits 20 ms but not 10 ms
+    assert rig.say("rate 100") == (
+        "err rate 100 Hz needs 17806 us per tick at 57600 baud (compute 6000 + bus 11806: goal "
+        "frame 7639 + health read 3626, or goal+speed frame 11806) but the period is 10000 us; "
+        "send 'baud 1000000' first")
     assert rig.ctl.cfg.tick_hz == 25
+    assert rig.say("rate 50") == "ok rate 50 Hz" and rig.ctl.out.read_every == 2
     rig.cfg.servo_baud = 1000000  # servos and board moved to 1 Mbps
-    rig.ctl.out.bus_us = rx28.wire_us(rx28.sync_write_len(12, 4), 1000000)
+    rig.ctl.out.retime()
     armed = []
     rig.ctl.on_rate = armed.append
     assert rig.say("rate 100") == "ok rate 100 Hz"

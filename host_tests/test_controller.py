@@ -17,17 +17,25 @@ from robot_config import RobotConfig
 LIMITS_MIN = RobotConfig().limits_min
 LIMITS_MAX = RobotConfig().limits_max
 SERVO_IDS = RobotConfig().servo_ids
-SYNC_PREFIX = bytes([0xFF, 0xFF, 0xFE, 0x40, 0x83, 0x1E, 0x04])
-_FRAME = struct.Struct("<" + "BHH" * 12)
+# SYNC WRITE from address 30 to the 12 servos: goal positions only (44 bytes, LEN 0x28, 2 bytes
+# each) or goal position + moving speed (68 bytes, LEN 0x40, 4 bytes each), by length.
+SYNC_PREFIX = {44: bytes([0xFF, 0xFF, 0xFE, 0x28, 0x83, 0x1E, 0x02]),
+               68: bytes([0xFF, 0xFF, 0xFE, 0x40, 0x83, 0x1E, 0x04])}
+_FRAME = {44: struct.Struct("<" + "BH" * 12), 68: struct.Struct("<" + "BHH" * 12)}
+
+
+def frame_fields(buf):
+    """Decode one SYNC WRITE -> (positions, speeds or None); asserts it is well formed."""
+    assert len(buf) in SYNC_PREFIX and buf[:7] == SYNC_PREFIX[len(buf)]
+    assert buf[-1] == (~sum(buf[2:-1])) & 0xFF
+    f = _FRAME[len(buf)].unpack_from(buf, 7)
+    k = 2 if len(buf) == 44 else 3
+    assert list(f[0::k]) == SERVO_IDS
+    return f[1::k], (f[2::3] if k == 3 else None)
 
 
 def frame_positions(buf):
-    """Decode one SYNC WRITE (goal position + speed for 12 servos); asserts it is well formed."""
-    assert len(buf) == 68 and buf[:7] == SYNC_PREFIX
-    assert buf[67] == (~sum(buf[2:67])) & 0xFF
-    f = _FRAME.unpack_from(buf, 7)
-    assert list(f[0::3]) == SERVO_IDS
-    return f[1::3]
+    return frame_fields(buf)[0]
 
 
 def assert_in_limits(frames):
@@ -171,7 +179,8 @@ ERRORS = [
     ("gait hop", "err gait must be dualpod|crawl|trot"),
     ("torque maybe", "err torque must be on|off"),
     ("rate 30", "err hz must be 25|50|100"),
-    ("rate 100", "err rate 100 Hz needs 17806 us per tick (bus 11806 + compute 6000) but the period is 10000 us; raise the servo baud"),
+    ("rate 100", "err rate 100 Hz needs 17806 us per tick at 57600 baud (compute 6000 + bus 11806: "
+                 "goal+speed frame 11806) but the period is 10000 us; send 'baud 1000000' first"),
     ("help dance", "err unknown command 'dance' (try help)"),
 ]
 

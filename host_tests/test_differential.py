@@ -22,7 +22,10 @@ def test_frames_and_replies_are_identical_on_micropython(name):
     mp = on_micropython("import json, scenario\nf, r = scenario.run_scenario(%r)\n"
                         "print(json.dumps({'frames': f, 'replies': r}))" % name)
     assert len(frames) > 20
-    assert all(len(f) == 68 * 2 and f.startswith("fffffe4083") for f in frames)
+    # goal positions only (44 bytes) or, when the speeds change, goal + speed (68 bytes)
+    assert all(f.startswith("fffffe2883") if len(f) == 44 * 2 else
+               len(f) == 68 * 2 and f.startswith("fffffe4083") for f in frames)
+    assert sum(len(f) == 44 * 2 for f in frames) > len(frames) // 2
     assert mp["replies"] == replies
     assert len(mp["frames"]) == len(frames)
     first_diff = next((i for i, (a, b) in enumerate(zip(frames, mp["frames"])) if a != b), None)

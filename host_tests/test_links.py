@@ -13,7 +13,7 @@ from tools.sim.links import TcpLink
 from tools.sim.runner import ROOT, Simulation, parse_script
 
 WALK = "walk 2.5 0 0 3 30 1"
-BOOT = sorted([b"! torque on, standing up", b"! standing",
+BOOT = sorted([b"! torque on, standing up", b"! standing", b"! servos at 57600 baud (12 answer)",
                b"! warning: no calibration file calib.json: defaults kept",
                b"! warning: no IMU (no answer at 0x68): heading hold off, open loop"])
 
@@ -51,7 +51,7 @@ def test_boot_notices_reach_a_late_tcp_client():
         lines = read_lines(lambda: s.recv(4096), b"ok mode=")
     runner.join(30)
     assert not runner.is_alive()
-    assert sorted(lines[:4]) == BOOT and len(lines) == 5
+    assert sorted(lines[:5]) == BOOT and len(lines) == 6
 
 
 def test_serial_port_served_in_real_time():

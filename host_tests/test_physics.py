@@ -78,7 +78,8 @@ def test_bus_frames_valid(walk):
     pkts = frames(bytes(sim.bus_log))
     syncs = [p for p in pkts if p[4] == 0x83]
     assert len(syncs) == m["frames_sent"] > 100
-    assert all(len(p) == 68 for p in syncs)
+    # goal positions only (44 bytes), but for the two speed changes of the stand-up (68 bytes)
+    assert [len(p) for p in syncs].count(68) == 2 and all(len(p) in (44, 68) for p in syncs)
     assert m["frames_rejected"] == 0 and m["de_violations"] == 0
 
 

@@ -14,7 +14,8 @@ from tools.sim.runner import Simulation, parse_script, ROOT
 
 CFG = RobotConfig()
 TICK_HZ = 25
-SYNC_PREFIX = bytes([0xFF, 0xFF, 0xFE, 0x40, 0x83, 0x1E, 0x04])
+SYNC_PREFIX = {44: bytes([0xFF, 0xFF, 0xFE, 0x28, 0x83, 0x1E, 0x02]),  # goal positions
+               68: bytes([0xFF, 0xFF, 0xFE, 0x40, 0x83, 0x1E, 0x04])}  # + moving speeds
 TORQUE_ON = bytes([0xFF, 0xFF, 0xFE, 0x04, 0x03, 0x18, 0x01, (~(0xFE + 4 + 3 + 0x18 + 1)) & 0xFF])
 TORQUE_OFF = bytes([0xFF, 0xFF, 0xFE, 0x04, 0x03, 0x18, 0x00, (~(0xFE + 4 + 3 + 0x18)) & 0xFF])
 
@@ -42,7 +43,7 @@ stop
 walk nan 0 0
 """
 
-STATUS_RE = r"ok mode=idle gait=dualpod ticks=\d+ overruns=0 worst_tick_us=\d+ bus_us=11806 errors=0 faults=0 frames=\d+ cycles=\d+ speed=30 timeout=1 rate=25"
+STATUS_RE = r"ok mode=idle gait=dualpod ticks=\d+ overruns=0 worst_tick_us=\d+ bus_us=11265 errors=0 faults=0 frames=\d+ cycles=\d+ speed=30 timeout=1 rate=25"
 SESSION_REPLIES = [
     STATUS_RE,
     "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=4",
@@ -62,8 +63,8 @@ SESSION_REPLIES = [
 
 
 def motion_notices(m):
-    """Notices without boot warnings (e.g. no calibration file in the simulator)."""
-    return [t for t in m["notices"] if not t.startswith("! warning:")]
+    """Notices without the boot's (no calibration file in the simulator, where the servos are)."""
+    return [t for t in m["notices"] if not t.startswith(("! warning:", "! servos at"))]
 
 
 def run(text, **kw):
@@ -92,17 +93,19 @@ def packets(log):
 
 
 def check_sync_frame(pkt):
-    """A 68-byte goal position + speed SYNC WRITE for the 12 servos, positions within limits."""
-    assert len(pkt) == 68
-    assert pkt[:7] == SYNC_PREFIX
-    fields = struct.unpack_from("<" + "BHH" * 12, pkt, 7)
-    ids = list(fields[0::3])
+    """A SYNC WRITE for the 12 servos, positions within limits: goal positions only (44 bytes),
+    or goal position + moving speed (68 bytes) when the speeds change (dualpod: the slow
+    stand-up, then full speed)."""
+    assert len(pkt) in SYNC_PREFIX and pkt[:7] == SYNC_PREFIX[len(pkt)]
+    k = 3 if len(pkt) == 68 else 2
+    fields = struct.unpack_from("<" + ("BHH" if k == 3 else "BH") * 12, pkt, 7)
+    ids = list(fields[0::k])
     assert ids == CFG.servo_ids
-    for n, pos in enumerate(fields[1::3]):
+    for n, pos in enumerate(fields[1::k]):
         assert CFG.limits_min[n] <= pos <= CFG.limits_max[n], (n, pos)
-    for speed in fields[2::3]:
-        assert speed in (0, STANDUP_SERVO_SPEED)  # dualpod: full speed, or the slow stand-up
-    return fields[1::3]
+    if k == 3:
+        assert len(set(fields[2::3])) == 1 and fields[2] in (0, STANDUP_SERVO_SPEED)
+    return fields[1::k]
 
 
 def test_session_replies_one_per_line(session):
@@ -128,12 +131,21 @@ def test_session_bus_stream(session):
     # besides the frames: torque on at boot before any frame, torque off at the end (the
     # runner stops main.py like Ctrl-C, which relaxes the robot), and the health monitor's
     # READs of one servo after a frame
+    # Before torque on, the boot's baud search: PING + READ of the model number, servo by servo.
+    boot = pkts[:24]
+    assert [(p[2], p[4]) for p in boot] == [(sid, i) for sid in CFG.servo_ids for i in (1, 2)]
+    assert all(p[5:7] == b"\x00\x02" for p in boot[1::2])
+    pkts = pkts[24:]
     writes = [p for p in pkts if p[4] == 0x03]
     reads = [p for p in pkts if p[4] == 0x02]
     assert len(syncs) + len(writes) + len(reads) == len(pkts)
     assert writes == [TORQUE_ON, TORQUE_OFF]
     assert pkts[0] == TORQUE_ON and pkts[-1] == TORQUE_OFF
     assert all(len(p) == 8 and p[2] in CFG.servo_ids for p in reads)
+    # Speeds go out only when they change: slow for the stand-up, then full speed; every other
+    # frame carries goal positions only.
+    assert [len(p) for p in syncs].count(68) == 2 and len(syncs[0]) == 68
+    assert set(len(p) for p in syncs) == {44, 68}
     assert len(reads) <= len(syncs)
     assert len(syncs) == m["frames_sent"] == len(sim.samples)
     positions = [check_sync_frame(p) for p in syncs]

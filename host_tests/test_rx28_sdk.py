@@ -171,3 +171,20 @@ def test_action_and_reset_match(action_id, reset_id):
     PH.action(port, action_id)
     PH.factoryReset(port, reset_id)
     assert port.written == [ours(dxl_extra.build_action, action_id), ours(dxl_extra.build_reset, reset_id)]
+
+
+@MANY
+@given(st.lists(ids, min_size=1, max_size=27, unique=True), st.data())
+def test_position_only_frame_matches_group_sync_write(sids, data):
+    """Goal position only (address 30, 2 bytes per servo): 44 bytes for the robot's 12 servos."""
+    pos = data.draw(st.lists(st.integers(0, 1023), min_size=len(sids), max_size=len(sids)))
+    port = CapturePort()
+    group = sdk.GroupSyncWrite(port, PH, rx28.GOAL_POSITION, 2)
+    frame = rx28.SyncPositionFrame(sids, speed=False)
+    for k, sid in enumerate(sids):
+        group.addParam(sid, [pos[k] & 0xFF, pos[k] >> 8])
+        assert frame.set(k, pos[k], 1023)  # no speed field: the speed is not written
+    group.txPacket()
+    assert port.written == [bytes(frame.seal())]
+    assert len(port.written[0]) == 8 + 3 * len(sids)
+    assert [frame.position(k) for k in range(len(sids))] == pos

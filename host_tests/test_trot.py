@@ -8,6 +8,7 @@ import gait
 import ik
 import trot
 from robot_config import RobotConfig
+from test_controller import frame_fields
 from test_gait import run as run_gait
 from tools import mpvm
 from tools.rigid import fit_planar, planar_matrix
@@ -484,22 +485,27 @@ def test_feed_forward_sends_each_servo_the_speed_to_arrive_by_the_next_tick():
     start = len(r.bus.frames)
     r.tick(20)
     assert ctl.mode == "walk"
-    frames = r.bus.frames[start - 1:]
+    frames = [frame_fields(f) for f in r.bus.frames[start - 1:]]
     moving = 0
-    for a, b in zip(frames, frames[1:]):
+    held = list(frames[0][1]) if frames[0][1] else [None] * 12  # the speed each servo holds
+    for (p0, _), (p1, sent) in zip(frames, frames[1:]):
         for n in range(12):
-            p0 = a[7 + 5 * n + 1] | a[7 + 5 * n + 2] << 8
-            p1 = b[7 + 5 * n + 1] | b[7 + 5 * n + 2] << 8
-            speed = b[7 + 5 * n + 3] | b[7 + 5 * n + 4] << 8
+            # a frame carries speeds only when one changed; otherwise each servo keeps its own
+            speed = sent[n] if sent else held[n]
+            held[n] = speed
+            if speed is None:
+                continue
             # units per tick -> RX-28 moving speed: 0.2933 deg/unit over 0.04 s at 0.666 deg/s per unit
-            expect = abs(p1 - p0) * 0.2933 / 0.04 / 0.666
+            expect = abs(p1[n] - p0[n]) * 0.2933 / 0.04 / 0.666
             assert 1 <= speed <= 1023
-            assert abs(speed - max(1, expect)) <= 0.01 * expect + 1, (n, p0, p1, speed)
-            moving += p1 != p0
+            assert abs(speed - max(1, expect)) <= 0.01 * expect + 1, (n, p0[n], p1[n], speed)
+            moving += p1[n] != p0[n]
     assert moving > 100
+    assert sum(1 for f in frames if f[1]) > len(frames) // 2  # speeds change on most ticks
     ctl.gaits["trot"].feed_forward = False
     r.reply("stop")
     assert r.settle(10)
     r.reply("walk 2.5 0 0 3 30 1")
     r.tick(5)
-    assert all(f[7 + 5 * n + 3] == 0 == f[7 + 5 * n + 4] for f in r.bus.frames[-3:] for n in range(12))
+    last = [frame_fields(f)[1] for f in r.bus.frames]
+    assert [sp for sp in last if sp][-1] == (0,) * 12  # full speed again, written once

@@ -44,22 +44,19 @@ def trot_floor():
 
 
 def rate_note(rates):
-    """What the servo bus needs per tick at 57600 baud: SYNC WRITE + one health READ + compute."""
+    """What a tick needs on the servo bus at 57600 baud (the firmware's own budget) and which
+    rates the firmware accepted there."""
     with fwload.isolated("rx28", "servo_out", "robot_config") as (rx28, servo_out, cfg_mod):
         baud = cfg_mod.RobotConfig().servo_baud
-        sync = rx28.wire_us(rx28.sync_write_len(12, 4), baud)
-        read = rx28.wire_us(8, baud) + rx28.wire_us(6 + 4, baud) + 500  # READ 4 bytes, 500 us delay
-        budget = servo_out.COMPUTE_BUDGET_US
-    need = sync + read + budget
+        pos = rx28.wire_us(rx28.sync_write_len(12, 2), baud)
+        both = rx28.wire_us(rx28.sync_write_len(12, 4), baud)
+        read = servo_out.health_us(baud)
+        compute = servo_out.COMPUTE_BUDGET_US
     accepted = [hz for hz, reply in sorted(rates.items()) if reply.startswith("ok")]
-    text = ("At %d baud a tick needs the SYNC WRITE (%d us) + the firmware's compute budget (%d us) "
-            "= %d us, and with the health READ each tick (%d us: request, reply, 500 us return "
-            "delay) %d us." % (baud, sync, budget, sync + budget, read, need))
-    over = [hz for hz in accepted if need > 1000000 // hz]
-    if over:
-        text += (" The firmware accepts %s Hz although that does not fit the %s us period with the "
-                 "health read (its check leaves the read out): firmware issue; the twin's bus is "
-                 "instant, so those runs show the gait, not the bus." % (
-                     "/".join("%d" % h for h in over), "/".join("%d" % (1000000 // h) for h in over)))
-    text += " Faster rates need the servos at 1 Mbps (board.SERVO_BAUD; not changed here)."
+    text = ("At %d baud a tick sends the goal-position SYNC WRITE (44 bytes, %d us) and one health "
+            "READ (%d us: request, 500 us return delay, reply), or, when the moving speeds change, "
+            "the goal+speed frame (68 bytes, %d us), plus the compute budget (%d us): %d us at "
+            "worst." % (baud, pos, read, both, compute, compute + max(pos + read, both)))
+    text += " Accepted here: %s Hz (25 always)." % ("/".join("%d" % h for h in accepted) or "none")
+    text += " 100 Hz needs the servos at 1 Mbps (`baud 1000000`)."
     return text

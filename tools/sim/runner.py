@@ -333,6 +333,8 @@ class Simulation:
             s.t[42] = int(round(value * 10))
         elif what == "error":
             s.forced_error = int(value)
+        elif what == "keep-baud":
+            s.keep_baud = bool(value)  # it misses writes to its baud register
         else:
             s.silent = what == "silent"
 

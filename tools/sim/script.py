@@ -1,8 +1,8 @@
 """Runner command scripts: phone lines as typed, and @ directives that steer the runner."""
 
-SERVO_SETTINGS = ("temperature", "voltage", "error")   # @servo ID SETTING VALUE
+SERVO_SETTINGS = ("temperature", "voltage", "error", "keep-baud")  # @servo ID SETTING VALUE
 SERVO_STATES = ("silent", "answer")                     # @servo ID silent | answer
-SERVO_USAGE = "@servo ID temperature C | voltage V | error BITS | silent | answer"
+SERVO_USAGE = "@servo ID temperature C | voltage V | error BITS | keep-baud 0|1 | silent | answer"
 
 
 def parse_script(text):
