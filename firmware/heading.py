@@ -154,6 +154,15 @@ class Heading:
             return FELL
         return NOTHING
 
+    def report(self):
+        """`imu`'s text: present, bias, heading, tilt, errors."""
+        if not self.ok:
+            return "imu off: %s; errors=%d; open loop" % (self.failure, self.errors)
+        roll, pitch = tilt_degrees(self.imu)
+        return "imu mpu6050 heading=%.2f bias=%.3f deg/s calibrated=%s roll=%.1f pitch=%.1f errors=%d" % (
+            self.degrees(self.yaw), self.bias16 / (_SCALE * LSB_PER_DPS),
+            "yes" if self.calibrated else "no", roll, pitch, self.errors)
+
     def degrees(self, units):
         """Heading units -> degrees."""
         return units * 360.0 / self.full

@@ -1,19 +1,40 @@
-"""Heading hold and gyro turns: a target heading, a bounded turn correction per gait segment, falls."""
+"""Heading hold and gyro turns: a target heading, a bounded turn correction per gait segment, falls.
+
+The hold's per-tick work is integer arithmetic on preallocated state: the heading error (centi-
+degrees) is summed every tick and averaged over the last cycle (the dualpod's rocking swings the
+heading back and forth within a cycle); the correction moves in steps of QUANT, so the gait is
+re-aimed (new foot points, float work) only when it changes by a step."""
 import gait
 import heading
+from compat import const
+from math import sqrt
 from controller import IDLE, RELAXED
-from mpu6050 import LSB_PER_DPS
 
 BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
 KP = 0.8          # share of the heading error the correction turns away over one cycle
 KI = 0.05         # integral gain per segment (servo zero errors make a steady turn)
+QUANT = 0.25      # deg per step: the correction's resolution (a coxa servo unit is 0.29 deg)
 TURN_W = 8.0      # deg per step at most while turning in place (the L/R keys' turn)
-TRIM_DEG = 0.4    # a turn ends within this (gyro), else one more short turn ...
+TRIM_DEG = 0.25   # a turn ends within this (gyro), else one more short turn ...
 MAX_TRIMS = 3     # ... at most this many
+_GAIN = const(10000)   # integer gains in 1/_GAIN
+_Q = const(25)         # QUANT in centidegrees
+_RING = const(8)       # segments per cycle at most (the crawl has 9 phases: its ring is the last 8)
 
 
 def _clamp(v, b):
     return b if v > b else (-b if v < -b else v)
+
+
+def _spread(front, rear):
+    """The longest front-to-rear foot line, squared (it times the gait's phases)."""
+    m = 0.0
+    for i in range(len(front)):
+        f, r = front[i], rear[i]
+        d = (f[0] - r[0]) * (f[0] - r[0]) + (f[1] - r[1]) * (f[1] - r[1])
+        if d > m:
+            m = d
+    return m
 
 
 class Steer:
@@ -30,9 +51,20 @@ class Steer:
         self.trims = 0
         self.turning_walk = False  # this module is starting a turn's walk
         self.bound = BOUND
-        self.c = 0.0
-        self.integral = 0.0
+        self.c = 0.0          # the correction the gait walks with (deg per step)
+        self._cq = 0          # the same in QUANT steps
+        self._i = 0           # integral term, centidegrees x _GAIN
+        self._kp = self._ki = self._bnd = 0
+        self._half = 0        # half a segment's nominal turn (units)
+        self._cdu = max(1, self.hd.full // 36000)  # heading units per centidegree
+        self._acc = self._n = 0                     # this segment's error sum and ticks
+        self._sums = [0] * _RING                    # ... of the last segments
+        self._ns = [0] * _RING
+        self._k = 0
+        self._segs = 1
         self._x = self._y = self._w = 0.0
+        self._d2 = 0.0        # _spread() of the walk as asked
+        self._v = self._vs = 0.0  # the walk's speed as asked, and as this module set it
         self._key = None      # the walk whose correction bound was measured
         self._first = True
         # Gaits keep the points they were given (the trot until each foot's next stance):
@@ -72,6 +104,7 @@ class Steer:
             if key != self._key:
                 self._key = key
                 self.bound = self.envelope(self.ctl.kin, self.ctl.home, x, y, w, z)
+                self._d2 = _spread(*gait.walk_points(self.ctl.home, x, y, w))
 
     def envelope(self, kin, home, x, y, w, z):
         """The largest correction bound (deg) that keeps the walk reachable both ways."""
@@ -97,37 +130,78 @@ class Steer:
             self.active = False  # a turn walks its planned cycles, measured when they end
             return
         hd = self.hd
+        g = self.ctl.gait
         if not (renew and self.active):
             self.target = hd.yaw
-            self.integral = 0.0
+            self._i = 0
             self._first = True
+            self._acc = self._n = self._k = 0
+            for k in range(_RING):
+                self._sums[k] = self._ns[k] = 0
         self.c = 0.0  # the gait has just taken the walk as asked: correct it afresh
-        g = self.ctl.gait
-        self._step = hd.units(self._w * g.cycle_distance / g.segments)
+        self._cq = 0
+        self._v = self._vs = g.speed
+        cd = g.cycle_distance
+        self._segs = min(_RING, g.segments)
+        self._step = hd.units(self._w * cd / g.segments)
+        self._half = self._step // 2
+        self._kp = int(KP * _GAIN / cd)
+        self._ki = int(KI * _GAIN / cd)
+        self._bnd = int(self.bound * 100)
         self.active = True
 
     def before_update(self):
-        """At each gait segment start: advance the target by the nominal turn, correct the step."""
+        """Every tick: sum the heading error. At each gait segment start: advance the target by
+        the nominal turn and correct the step from the error's mean over the last cycle."""
         g = self.ctl.gait
-        if not self.active or self.ctl.motion is not g or not g.segment_due():
+        if self.ctl.motion is not g:
             return
         hd = self.hd
+        if not self._first:  # the error against mid-segment's nominal heading
+            self._acc += hd.wrap(self.target + self._half - hd.yaw) // self._cdu
+            self._n += 1
+        if not g.segment_due():
+            return
+        k = self._k
+        self._sums[k] = self._acc
+        self._ns[k] = self._n
+        self._k = (k + 1) % self._segs
+        self._acc = self._n = 0
         if not self._first:
             self.target = hd.wrap(self.target + self._step)
         self._first = False
-        e = hd.degrees(hd.wrap(self.target - hd.yaw))
-        cd = g.cycle_distance
-        self.integral = _clamp(self.integral + KI * e / cd, self.bound)
-        self._apply(g, self._w + _clamp(KP * e / cd + self.integral, self.bound))
+        tot = n = 0
+        for k in range(self._segs):
+            tot += self._sums[k]
+            n += self._ns[k]
+        if not n:
+            return
+        e = tot // n  # centidegrees, the mean over the last cycle
+        b = self._bnd * _GAIN
+        self._i = _clamp(self._i + e * self._ki, b)
+        c = _clamp((e * self._kp + self._i) // _GAIN, self._bnd)
+        q = self._cq
+        if c > q * _Q + _Q * 3 // 4 or c < q * _Q - _Q * 3 // 4:  # past a step, with hysteresis
+            self._cq = (c + _Q // 2) // _Q
+            self._apply(g, self._w + self._cq * QUANT)
 
     def _apply(self, g, w):
-        if abs(w - self._w - self.c) < 0.05:
-            return
+        """The gait walks with turn w from its next segment (foot points into a free buffer).
+
+        The turn lengthens the feet's lines a little; the feet move that much faster so the
+        phases keep their ticks (a 4.0-tick swing would take 5: the walk 10 % slower)."""
         self.c = w - self._w
         self._buf = (self._buf + 1) % 3
         front, rear = self._bufs[self._buf]
         gait.walk_points(self.ctl.home, self._x, self._y, w, front, rear)
-        g.set_maneuver(front, rear, g.lift, g.speed)
+        if g.speed != self._vs:
+            self._v = g.speed  # `speed` or a key speed changed it meanwhile
+        d2, l2 = _spread(front, rear), g.lift * g.lift
+        k = (d2 + l2) / (self._d2 + l2) if self._d2 + l2 > 0 else 1.0  # the swing
+        if self._d2 > 0 and d2 / self._d2 > k:
+            k = d2 / self._d2  # the stance
+        self._vs = self._v * sqrt(k) if k > 1 else self._v
+        g.set_maneuver(front, rear, g.lift, self._vs)
 
     def remaining(self):
         hd = self.hd
@@ -192,10 +266,11 @@ class Steer:
             self.turn = None
             if self.ctl.motion is self.ctl.gait:
                 self.ctl.gait.stop()
-        if self.active and self.c and self.ctl.motion is self.ctl.gait:
+        if self.active and self._cq and self.ctl.motion is self.ctl.gait:
             self._apply(self.ctl.gait, self._w)  # back to the walk as asked
         self.active = False
         self.c = 0.0
+        self._cq = 0
 
     # ---- the IMU's events and the phone's commands ------------------------------------
 
@@ -232,12 +307,6 @@ class Steer:
         return " heading=%.1f hold=%s" % (hd.degrees(hd.yaw), "on" if self.holding() else "off")
 
     def report(self):
-        """`imu`: present, bias, heading, tilt, errors."""
-        hd = self.hd
-        if not hd.ok:
-            return "imu off: %s; errors=%d; open loop" % (hd.failure, hd.errors)
-        roll, pitch = heading.tilt_degrees(hd.imu)
-        return ("imu mpu6050 heading=%.2f bias=%.3f deg/s calibrated=%s roll=%.1f pitch=%.1f "
-                "errors=%d hold=%s" % (hd.degrees(hd.yaw), hd.bias16 / (16 * LSB_PER_DPS),
-                                       "yes" if hd.calibrated else "no", roll, pitch, hd.errors,
-                                       "on" if self.holding() else "off"))
+        """`imu`: present, bias, heading, tilt, errors, and the hold."""
+        t = self.hd.report()
+        return t + (" hold=" + ("on" if self.holding() else "off") if self.hd.ok else "")

@@ -1,4 +1,6 @@
-"""In the MicroPython VM: the per-tick IMU read and heading update allocate nothing on the heap."""
+"""In the MicroPython VM: the per-tick IMU read, heading update and heading hold allocate nothing on the heap."""
+import os
+
 import pytest
 
 from tools import mpvm
@@ -66,3 +68,40 @@ def test_heading_update_allocates_nothing_per_tick():
     res = mpvm.run_json(CODE)
     assert res["ok"] and res["calibrated"]
     assert res["still"] == 0 and res["moving"] == 0
+
+
+HOLD_CODE = r'''
+import sys, json, gc
+sys.path.append('/scn')
+import scenario
+ctl, phone, clock, uart, replies = scenario.make(keep_frames=False, with_health=True)
+if IMU:
+    scenario.attach_imu(ctl)
+scenario.advance(ctl, phone, clock, 3.5)  # stand up, the bias at rest
+phone.timeout_ms = 0
+phone.feed(b"walk 2.5 0 0 3 30\r\n", clock.ms)
+heap = 0
+for i in range(300):
+    clock.ms += 40
+    gc.collect()
+    gc.disable()
+    a = gc.mem_alloc()
+    ctl.tick()
+    b = gc.mem_alloc()
+    gc.enable()
+    if i >= 50:
+        heap += b - a
+print(json.dumps({"heap": heap, "active": bool(IMU) and ctl.steer.active, "mode": ctl.mode}))
+'''
+
+
+def test_the_hold_allocates_nothing_per_tick_while_its_correction_holds():
+    """A walk held on a still gyro allocates exactly what the same walk without IMU does: the
+    hold's per-tick error sum and its per-segment control law are integer work."""
+    if not mpvm.available():
+        pytest.fail(mpvm.SETUP_HINT)
+    src = open(os.path.join(os.path.dirname(__file__), "..", "tools", "scenario.py")).read()
+    runs = [mpvm.run_json(HOLD_CODE.replace("IMU", imu), files={"/scn/scenario.py": src})
+            for imu in ("False", "True")]
+    assert runs[0]["mode"] == runs[1]["mode"] == "walk" and runs[1]["active"]
+    assert runs[1]["heap"] == runs[0]["heap"]
