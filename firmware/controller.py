@@ -276,7 +276,8 @@ class Controller(Ticker):
         if st is not None:
             st.asked(x, y, w, z)
         if self.mode == WALK and not self.gait.stopping:
-            if not (same and speed == self.gait.speed):
+            asked = self.gait.speed if st is None else st.speed_asked()  # the hold may speed the feet
+            if not (same and speed == asked):
                 self.gait.set_maneuver(front, rear, z, speed)
                 if st is not None:
                     st.begin(True)  # the gait took the walk as asked: the hold corrects it afresh

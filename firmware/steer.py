@@ -106,6 +106,11 @@ class Steer:
                 self.bound = self.envelope(self.ctl.kin, self.ctl.home, x, y, w, z)
                 self._d2 = _spread(*gait.walk_points(self.ctl.home, x, y, w))
 
+    def speed_asked(self):
+        """The walk's speed as asked (a correction speeds the feet up a little)."""
+        g = self.ctl.gait
+        return self._v if self.active and g.speed == self._vs else g.speed
+
     def envelope(self, kin, home, x, y, w, z):
         """The largest correction bound (deg) that keeps the walk reachable both ways."""
         b = BOUND

@@ -323,3 +323,20 @@ def test_heading_free_and_a_missing_imu_send_todays_servo_frames():
     assert len(ref) > 100
     assert frames("free") == ref
     assert frames("absent") == ref
+
+
+def test_a_held_key_keeps_the_correction_of_a_held_walk():
+    """Drive-key repeats re-send the same walk: the correction (and the speed it adds to the
+    feet) stays; only a new walk or speed restarts it."""
+    r = Robot()
+    r.run(3.5)
+    for _ in range(30):
+        r.phone.feed(b"F", r.clock.ms)
+        r.run(0.05, rate_dps=3.0)
+    st = r.ctl.steer
+    assert st.c < 0 and r.ctl.gait.speed > r.phone.key_speed  # steering right, feet sped up
+    c, speed = st.c, r.ctl.gait.speed
+    r.phone.feed(b"F", r.clock.ms)
+    assert st.c == c and r.ctl.gait.speed == speed
+    r.phone.feed(b"9", r.clock.ms)  # a new key speed is taken as asked
+    assert st.speed_asked() == r.phone.key_speed
