@@ -64,8 +64,7 @@ class Controller(Ticker):
         self.traj = FootTrajectories(4, cfg.period)
         for leg in range(4):
             self.traj.place(leg, *self.home[leg])
-        self.gaits = gaits.build(self.traj, self.home)
-        self.gait = self.gaits[gaits.DEFAULT]
+        self.gait = gaits.build(gaits.DEFAULT, self.traj, self.home)
         self.pose_move = poses.PoseMove(self.traj, self.home)
         self.step_home = poses.StepHome(self.traj, self.home)
         self.motion = None       # the sequencer driving the feet, or None
@@ -397,11 +396,16 @@ class Controller(Ticker):
             self.gait.set_speed(v)
 
     def set_gait(self, name):
-        if name not in self.gaits:
-            raise Refused("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(self.gaits))))
+        if name not in gaits.GAITS:
+            raise Refused("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(gaits.GAITS))))
         if self.mode == WALK:
             raise busy(self.mode)
-        self.gait = self.gaits[name]
+        if name != self.gait.name:
+            old = self.gait.name
+            if self.motion is self.gait:  # a finished walk: nothing drives the feet any more
+                self.motion = None
+            self.gait = None  # the old gait is garbage before the new one is built
+            self.gait = gaits.build(name, self.traj, self.home, old)
 
     def set_rate(self, hz):
         """Control rate 25, 50 or 100 Hz, when the servo bus can carry it."""

@@ -15,16 +15,26 @@ controller uses nothing else of it:
   name, feed_forward, speed, lift, cycles_done, stopping, lifted[i], cycle_distance (body
   travel per cycle in steps), segments (per cycle)   read-only state
 """
-from gait import Crawl, Dualpod
-from trot import Trot
+from compat import unload
 
-GAITS = {"dualpod": Dualpod, "crawl": Crawl, "trot": Trot}
+# name -> (module, class). Only the gait in use is built; a module no resident gait lives in
+# (the trot, about 5 KB of heap as .mpy) is imported when its gait is chosen and released after.
+GAITS = {"dualpod": ("gait", "Dualpod"), "crawl": ("gait", "Crawl"), "trot": ("trot", "Trot")}
+RESIDENT = "gait"  # the phase gaits' module: the controller needs its walk geometry anyway
 DEFAULT = "dualpod"
 
 
-def build(traj, home):
-    """One instance of every gait on the trajectory, by name."""
-    out = {}
-    for name in GAITS:
-        out[name] = GAITS[name](traj, home)
-    return out
+def gait_class(name):
+    """The class of the gait called name (imports its module when it is not loaded)."""
+    module, cls = GAITS[name]
+    return getattr(__import__(module), cls)
+
+
+def build(name, traj, home, old=None):
+    """A new gait called name on the trajectory; the module of the gait called old (the one it
+    replaces) is released unless it is resident or the new gait's own."""
+    if old is not None:
+        was = GAITS[old][0]
+        if was != RESIDENT and was != GAITS[name][0]:
+            unload(was)
+    return gait_class(name)(traj, home)

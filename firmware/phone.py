@@ -1,5 +1,6 @@
 """Phone layer: bytes -> bt_cmd reader -> the command table -> one reply per line; drive keys, deadman."""
 import bt_cmd
+import bt_reader
 from bt_cmd import ok, err
 from compat import ticks_diff, unload
 from controller import Refused, busy, WALK
@@ -33,7 +34,7 @@ class Phone:
     def __init__(self, ctl, send_line, calib_path=None):
         self.ctl = ctl
         self.send_line = send_line
-        self.reader = bt_cmd.CommandReader(max_events=FEED_SLICE + 5)
+        self.reader = bt_reader.CommandReader(max_events=FEED_SLICE + 5)
         self.key_speed = 30.0
         self.timeout_ms = 1000
         self.last_intent_ms = ctl.clock_ms()  # the last valid command line or drive key
@@ -220,14 +221,12 @@ class Phone:
         return ok(self.ctl.torque_on())
 
     def help(self, a):
-        if a and a[0] == "walk":
-            return ok(" | ".join(bt_cmd.help_text("walk")) + " | cycles 0: until stop or the deadman: "
-                      "%s s after a drive key, %s s after a typed walk (timeout s sets it); an "
-                      "unreachable walk's err says how far that way reaches" % (
-                          _fmt(self.timeout_ms / 1000), _fmt(self.timeout_ms * LINE_DEADMAN / 1000)))
-        if a:
-            return ok(" | ".join(bt_cmd.help_text(a[0])))
-        return ok("commands: " + " ".join(c[0] for c in bt_cmd.TABLE) + " (help NAME for details)")
+        import cmd_help  # rarely needed: loaded for the reply, released after it
+        try:
+            return ok(cmd_help.reply(a, _fmt(self.timeout_ms / 1000),
+                                     _fmt(self.timeout_ms * LINE_DEADMAN / 1000)))
+        finally:
+            unload("cmd_help")
 
     # ---- drive keys -------------------------------------------------------------------
 

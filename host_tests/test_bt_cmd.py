@@ -11,7 +11,10 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings, strategies as st
 
 import bt_cmd
-from bt_cmd import CommandReader, parse
+import bt_reader
+import cmd_help
+from bt_cmd import parse
+from bt_reader import CommandReader
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 NAMES = [c[0] for c in bt_cmd.TABLE]
@@ -369,15 +372,15 @@ def test_reply_helpers():
 
 
 def test_help_text_covers_the_table_in_short_lines():
-    lines = bt_cmd.help_text()
+    lines = cmd_help.help_text()
     text = " ".join(lines)
     for name in NAMES:
         assert re.search(r"\b%s\b" % name, text)
     assert all(isinstance(s, str) and len(s) <= 80 for s in lines)
-    assert bt_cmd.help_text("walk") == [
+    assert cmd_help.help_text("walk") == [
         "walk x,y:-6..6 w:-30..30 [z:0..6] [speed:1..80] [cycles:0..1000]"]
-    assert bt_cmd.help_text("limit") == ["limit id:1..12 min,max:0..1023"]
-    assert bt_cmd.help_text("gait") == ["gait dualpod|crawl|trot"]
+    assert cmd_help.help_text("limit") == ["limit id:1..12 min,max:0..1023"]
+    assert cmd_help.help_text("gait") == ["gait dualpod|crawl|trot"]
 
 
 def test_key_actions_and_speed_fractions():
@@ -559,9 +562,9 @@ def test_mpy_cross_compiles():
 
 # Runs unchanged under CPython (exec) and inside the MicroPython VM; returns repr lines.
 SCENARIO = r"""
-def scenario(bt_cmd, lines, stream):
+def scenario(bt_cmd, bt_reader, lines, stream):
     out = []
-    r = bt_cmd.CommandReader()
+    r = bt_reader.CommandReader()
     def drain():
         while True:
             e = r.next_event()
@@ -580,8 +583,8 @@ def scenario(bt_cmd, lines, stream):
 VM_MAIN = r"""
 import sys, gc
 sys.path.insert(0, "/fw")
-import bt_cmd
-for s in scenario(bt_cmd, LINES, STREAM):
+import bt_cmd, bt_reader
+for s in scenario(bt_cmd, bt_reader, LINES, STREAM):
     print(s)
 def alloc(r, chunk):
     gc.collect(); gc.disable(); a0 = gc.mem_alloc()
@@ -589,7 +592,7 @@ def alloc(r, chunk):
         r.feed(chunk, 1000); r.reset()
     a1 = gc.mem_alloc(); gc.enable()
     return a1 - a0
-print("alloc %d" % alloc(bt_cmd.CommandReader(), (b"walk 1.5 -2 3, 4 50 7 " * 3)[:79]))
+print("alloc %d" % alloc(bt_reader.CommandReader(), (b"walk 1.5 -2 3, 4 50 7 " * 3)[:79]))
 """
 
 VM_RUNNER = r"""
@@ -597,7 +600,7 @@ import { loadMicroPython } from "%s";
 import fs from "fs";
 const mp = await loadMicroPython({stdout: d => process.stdout.write(d), linebuffer: false});
 mp.FS.mkdir("/fw");
-for (const f of ["compat.py", "bt_cmd.py"]) mp.FS.writeFile("/fw/" + f, fs.readFileSync("%s/" + f));
+for (const f of ["compat.py", "bt_cmd.py", "bt_reader.py"]) mp.FS.writeFile("/fw/" + f, fs.readFileSync("%s/" + f));
 mp.runPython(fs.readFileSync(0, "utf8"));
 """
 
@@ -621,7 +624,7 @@ def test_micropython_vm_gives_the_same_events_and_feed_does_not_allocate():
     lines = [c[0] for c in OK_CASES + ERR_CASES] + ["help", "F", "f", " ", "Q", "walk 1.5 1e-1 +.5"]
     ns = {}
     exec(SCENARIO, ns)
-    expected = ns["scenario"](bt_cmd, lines, stream)
+    expected = ns["scenario"](bt_cmd, bt_reader, lines, stream)
     assert len(expected) > 1000
     script = SCENARIO + "LINES = %r\nSTREAM = %r\n" % (lines, stream) + VM_MAIN
     runner = VM_RUNNER % (pkg, os.path.join(ROOT, "firmware"))

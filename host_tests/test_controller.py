@@ -8,6 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, note, settings, strategies as st
 
 import bt_cmd
+import bt_reader
 import controller
 import machine
 import phone
@@ -774,7 +775,7 @@ def test_fuzz_streams_through_the_controller(stand_first, items, chunk):
     ctl, ph = r.ctl, r.phone
     # The reader's own rules are tested in test_bt_cmd; here every line event it makes (a
     # command or an err) must get exactly one reply, whatever the controller is doing.
-    shadow = bt_cmd.CommandReader()
+    shadow = bt_reader.CommandReader()
     expected = [0]
     burst = b""
 

@@ -7,6 +7,7 @@ import pytest
 import gait
 import ik
 import trot
+import trot_clock
 from robot_config import RobotConfig
 from test_controller import frame_fields
 from test_gait import run as run_gait
@@ -167,7 +168,7 @@ def test_swing_lift_is_a_sine_with_peak_lift(hz):
     cfg, g, swings = _swings(hz)
     ground = cfg.default_feet[0][2]
     n = steady_timing(hz)[0]
-    assert swings and n >= trot.MIN_SWING_TICKS
+    assert swings and n >= trot_clock.MIN_SWING_TICKS
     for s in swings:
         z = s[:, 2] - ground
         assert len(z) == n + 1 and z[0] == 0 and z[-1] == 0
@@ -201,9 +202,9 @@ def test_swing_moves_forward_only_once_lifted_and_arrives_before_touchdown(hz):
         assert np.all(dx >= 0)  # forward, never back
         for j in range(n):  # still while the foot clears the floor, over the landing point early
             f = (j + 1) / n
-            if f <= trot.SWING_HOLD:
+            if f <= trot_clock.SWING_HOLD:
                 assert dx[j] == 0
-            if j and j / n >= 1 - trot.SWING_EARLY:
+            if j and j / n >= 1 - trot_clock.SWING_EARLY:
                 assert dx[j] == 0
         assert dx[0] < 0.5 * dx.max() and dx[-1] < 0.5 * dx.max()
         assert abs((s[-1, 0] - s[0, 0]) - 5.0) < 1e-9  # rear point to front point
@@ -480,7 +481,7 @@ def test_heap_per_tick_under_micropython(heap):
 def test_feed_forward_sends_each_servo_the_speed_to_arrive_by_the_next_tick():
     r = _robot_with_trot()
     ctl = r.ctl
-    ctl.gaits["trot"].feed_forward = True
+    ctl.gait.feed_forward = True
     assert r.reply("walk 2.5 0 0 3 30").startswith("ok walk")
     start = len(r.bus.frames)
     r.tick(20)
@@ -502,7 +503,7 @@ def test_feed_forward_sends_each_servo_the_speed_to_arrive_by_the_next_tick():
             moving += p1[n] != p0[n]
     assert moving > 100
     assert sum(1 for f in frames if f[1]) > len(frames) // 2  # speeds change on most ticks
-    ctl.gaits["trot"].feed_forward = False
+    ctl.gait.feed_forward = False
     r.reply("stop")
     assert r.settle(10)
     r.reply("walk 2.5 0 0 3 30 1")

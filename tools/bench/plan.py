@@ -24,7 +24,7 @@ def plan_distance_cm(gait_name, hz=25, step=GAIT_DISTANCE[0], speed=GAIT_DISTANC
         traj = trajectory.FootTrajectories(4, cfg.period)
         for leg in range(4):
             traj.place(leg, *home[leg])
-        g = gaits.GAITS[gait_name](traj, home)
+        g = gaits.build(gait_name, traj, home)
         g.start(*gait.walk_points(home, step, 0, 0), LIFT, speed, cycles)
         dist, alive = 0.0, True
         while alive:
@@ -38,9 +38,9 @@ def plan_distance_cm(gait_name, hz=25, step=GAIT_DISTANCE[0], speed=GAIT_DISTANC
 
 
 def trot_floor():
-    """(MIN_SWING_TICKS, MIN_SWING_S) of firmware/trot.py."""
-    trot = fwload.load("trot")[0]
-    return trot.MIN_SWING_TICKS, trot.MIN_SWING_S
+    """(MIN_SWING_TICKS, MIN_SWING_S) of firmware/trot_clock.py."""
+    trot_clock = fwload.load("trot_clock")[0]
+    return trot_clock.MIN_SWING_TICKS, trot_clock.MIN_SWING_S
 
 
 def rate_note(rates):

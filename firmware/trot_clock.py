@@ -1,0 +1,117 @@
+"""The trot's clock: stance/swing/cycle ticks, the amplitude ramp, the planned stop, swing tables."""
+from math import cos, sin, pi
+from compat import const
+
+DUTY = 0.5                # fraction of the cycle a foot is down (0.5: a cycle covers 4 steps,
+                          # like dualpod; above 0.5 all four feet are down at moments)
+DUTY_MIN = 0.5
+DUTY_MAX = 0.75
+MIN_SWING_TICKS = const(4)  # fewer samples cannot shape a swing
+MIN_SWING_S = 0.1           # s: the servos cannot lift and set down a foot much faster
+# Swing shape for servos that trail their goals (the twin's femur and tibia by 20-30 ms, a
+# swing lasts 100-170 ms): the lift is sin(pi s), steepest at lift-off and touchdown, so the
+# foot clears the floor at once; it moves forward only after SWING_HOLD of the swing and is
+# over its landing point SWING_EARLY before touchdown, so a lagging foot lands where planned.
+# With the raised-cosine swing of before, 10 cycles covered 89 cm at 50 Hz and 73 at 100 Hz.
+SWING_HOLD = 0.27
+SWING_EARLY = 0.12
+
+
+class TrotClock:
+    """Timing half of the trot (trot.Trot drives the feet on it). A stance takes
+    round(stride / speed / period) ticks, the swing stance (1 - duty) / duty ticks, at least
+    MIN_SWING_TICKS and MIN_SWING_S (the stance then stretches to keep the duty). The ramp
+    level c (0..R, amplitude c / R) rises over the first R ticks and falls by one a tick once
+    a stop is planned."""
+
+    def __init__(self, home):
+        self._n_st = 1
+        self._n_sw = 1
+        self._n_c = 2
+        self._half = 1
+        self._U = 1
+        self._inv_U = 1.0
+        self._R = 1
+        self._tick = 0
+        self._t = 0
+        self._cycle_T = 0
+        self._c = 0
+        self._a = 0.0
+        self._stop_T = -1
+        self._stop_c = 0
+        self._pending = False
+        self._timed = (0.0, 0.0, 0.0, 0.0)  # speed, lift, duty, period of the timing
+        self._ease = [1.0]
+        self._zt = [[h[2]] for h in home]  # per leg: foot height at each swing tick
+
+    def set_speed(self, speed):
+        """New stance foot speed, timed at the next cycle start."""
+        self.speed = speed
+        self._pending = True
+
+    def _level(self, T, stop_T, stop_c):
+        """Ramp level (0..R, amplitude = level / R) of tick T: up over the first R ticks,
+        down by one a tick from the level stop_c held before tick stop_T (none if < 0)."""
+        if 0 <= stop_T <= T:
+            c = stop_c - (T - stop_T + 1)
+            return c if c > 0 else 0
+        return T + 1 if T + 1 < self._R else self._R
+
+    def _stop_plan(self):
+        """(tick, level before it) of the ramp-down start, actual or planned; (-1, 0) if none."""
+        if self.stopping:
+            return self._stop_T, self._stop_c
+        if self.cycles:
+            m = self.cycles - self.cycles_done
+            T = self._cycle_T + (m if m > 1 else 1) * self._n_c
+            return T, (T if T < self._R else self._R)
+        return -1, 0
+
+    def _stop_at(self, T):
+        self.stopping = True
+        self._stop_T = T
+        self._stop_c = self._c
+
+    def _retime(self):
+        """Stance, swing and cycle ticks and the swing tables for speed, stride, lift, duty."""
+        period = self.traj.period
+        duty = min(DUTY_MAX, max(DUTY_MIN, self.duty))
+        speed = max(0.1, self.speed)
+        n_st = max(1, int(self._stride / speed / period + 0.5))
+        n_sw = int(n_st * (1 - duty) / duty + 0.5)
+        floor = max(MIN_SWING_TICKS, int(MIN_SWING_S / period + 0.999))
+        if n_sw < floor:
+            n_sw = floor
+            n_st = max(n_st, int(n_sw * duty / (1 - duty) + 0.5))
+        n_st = max(n_st, n_sw)  # a pair always down
+        self._n_st, self._n_sw = n_st, n_sw
+        self._n_c = n_st + n_sw
+        self._half = self._n_c // 2
+        self._kv = -2 / n_st
+        self.cycle_distance = 2 * self._n_c / n_st
+        self._timed = (self.speed, self.lift, self.duty, period)
+        self._pending = False
+        # horizontal ease 0 -> 1 and lift 0 -> lift -> 0 at the end of each swing tick
+        ease = []
+        raw = []
+        span = 1 - SWING_HOLD - SWING_EARLY
+        for s in range(n_sw):
+            f = (s + 1) / n_sw
+            g = (f - SWING_HOLD) / span
+            g = 0.0 if g < 0.0 else (1.0 if g > 1.0 else g)
+            ease.append(0.5 - 0.5 * cos(pi * g))
+            raw.append(sin(pi * f))
+        ease[-1] = 1.0
+        self._ease = ease
+        peak = max(raw)  # < 1 when the swing has an odd tick count: scale to lift
+        k = self.lift / peak
+        for i in range(4):  # legs standing at the same height share one table
+            hz = self._hz[i]
+            for j in range(i):
+                if self._hz[j] == hz:
+                    self._zt[i] = self._zt[j]
+                    break
+            else:
+                zt = [hz + k * b for b in raw]
+                zt[-1] = hz
+                self._zt[i] = zt
