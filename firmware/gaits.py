@@ -20,7 +20,8 @@ from compat import unload
 # name -> (module, class). Only the gait in use is built; a module no resident gait lives in
 # (the trot, about 5 KB of heap as .mpy) is imported when its gait is chosen and released after.
 GAITS = {"dualpod": ("gait", "Dualpod"), "crawl": ("gait", "Crawl"), "trot": ("trot", "Trot")}
-RESIDENT = "gait"  # the phase gaits' module: the controller needs its walk geometry anyway
+# gait module -> the modules released with it (gait.py stays: the controller uses its geometry)
+RELEASE = {"trot": ("trot", "trot_clock")}
 DEFAULT = "dualpod"
 
 
@@ -35,6 +36,6 @@ def build(name, traj, home, old=None):
     replaces) is released unless it is resident or the new gait's own."""
     if old is not None:
         was = GAITS[old][0]
-        if was != RESIDENT and was != GAITS[name][0]:
-            unload(was)
+        if was != GAITS[name][0]:
+            unload(*RELEASE.get(was, ()))
     return gait_class(name)(traj, home)

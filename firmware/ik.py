@@ -64,6 +64,7 @@ class LegKinematics:
         self.gain = []
         self.offset = []
         self.cut = [y - pi for y in self.yaw]
+        self.cut_hi = [c + _TWO_PI for c in self.cut]
         for n in range(12):
             g = cfg.directions[n] * (180 / pi) * (1023 / 300)
             a0 = cfg.calib_angles_deg[n % 3] * _RAD
@@ -73,7 +74,7 @@ class LegKinematics:
             self.offset.append(cfg.centres[n] - g * a0 + 0.5)
         self._build_knee_tables()
         self.ang = [0.0, 0.0, 0.0]
-        self._horiz = [[None] * 6 for _ in range(4)]
+        self._horiz = [[None] * 11 for _ in range(4)]
         self._vert = [[None] * 3 for _ in range(4)]
         self.lo = list(cfg.limits_min)
         self.hi = list(cfg.limits_max)
@@ -108,22 +109,34 @@ class LegKinematics:
         """Horizontal and vertical parts of a body point into the caches; OK or a reach reason."""
         # Every float result is a heap object on the board. A stance foot keeps its height
         # and a foot being set down keeps x and y, so each part is reused while its input
-        # stays the same: horizontal [x, y, a, r, r*r, coxa angle], vertical [z, qz, qz*qz].
+        # stays the same: horizontal [x, y, a, r, r*r, coxa angle, px, px*px, py, py*py, coxa
+        # servo value], vertical [z, qz, qz*qz].
         h = self._horiz[leg]
         if x != h[0] or y != h[1]:
-            px = x - self.hx[leg]
-            py = y - self.hy[leg]
-            a = sqrt(px * px + py * py)
+            # x and y are cached apart: a straight walk keeps one of them
+            px, qx = h[6], h[7]
+            if x != h[0]:
+                px = x - self.hx[leg]
+                qx = px * px
+                h[0], h[6], h[7] = x, px, qx
+            py, qy = h[8], h[9]
+            if y != h[1]:
+                py = y - self.hy[leg]
+                qy = py * py
+                h[1], h[8], h[9] = y, py, qy
+            a = sqrt(qx + qy)
             r = a - self.l1
             # The coxa angle is the absolute direction of the leg: the mounting yaw is folded
             # into the coxa's servo offset; the angle is wrapped into (yaw - pi, yaw + pi].
             theta = atan2(py, px)
             if theta <= self.cut[leg]:
                 theta += _TWO_PI
-            elif theta > self.cut[leg] + _TWO_PI:
+            elif theta > self.cut_hi[leg]:
                 theta -= _TWO_PI
-            h[0], h[1], h[2] = x, y, a
-            h[3], h[4], h[5] = r, r * r, theta
+            n = leg * 3
+            h[2], h[3] = a, r  # at most 3 targets: 4 would build a tuple
+            h[4], h[5] = r * r, theta
+            h[10] = theta * self.gain[n] + self.offset[n]  # coxa servo value + 0.5
         v = self._vert[leg]
         if z != v[0]:
             qz = z - self.hz[leg]
@@ -174,7 +187,7 @@ class LegKinematics:
             return code
         n = leg * 3
         # coxa: v is the servo value + 0.5, so int() of the non-negative float rounds it
-        v = self._horiz[leg][5] * self.gain[n] + self.offset[n]
+        v = self._horiz[leg][10]
         if v < self.lo[n] or v >= self.hi[n] + 1:
             return COXA_LIMIT
         u0 = int(v)

@@ -63,8 +63,10 @@ class FootTrajectories:
     def shift(self, i, dx, dy):
         """Foot i moves by (dx, dy) from its target at the next advance (a one-tick move)."""
         t = self.target[i]
-        t[0] += dx
-        t[1] += dy
+        if dx:  # each float sum is a heap object: a straight walk keeps y
+            t[0] += dx
+        if dy:
+            t[1] += dy
         self.left[i] = 1
 
     def snapshot(self, i):

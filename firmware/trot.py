@@ -172,8 +172,9 @@ class Trot(TrotClock):
             ly = self._ly
             sx = self._sx
             sy = self._sy
-            for i in legs:
-                traj.jump(i, lx[i] + sx[i] * e, ly[i] + sy[i] * e, zt[i][p])
+            for i in legs:  # an axis the swing does not cross is not summed (a float each)
+                traj.jump(i, lx[i] + sx[i] * e if sx[i] else lx[i],
+                          ly[i] + sy[i] * e if sy[i] else ly[i], zt[i][p])
             if p == n_sw - 1:
                 self._swinging[k] = False
             return
@@ -212,7 +213,8 @@ class Trot(TrotClock):
                 else:
                     bx[i] = h[0]
                     by[i] = h[1]
-            traj.jump(i, bx[i] + uf * dx[i], by[i] + uf * dy[i], self._hz[i])
+            traj.jump(i, bx[i] + uf * dx[i] if dx[i] else bx[i],
+                      by[i] + uf * dy[i] if dy[i] else by[i], self._hz[i])
             if steady:
                 self._vx[i] = self._kv * dx[i]
                 self._vy[i] = self._kv * dy[i]
