@@ -31,3 +31,24 @@ def test_handlers_only_use_the_public_api():
         assert not re.search(r"\bctl\._", src), name              # no private members
         assert not re.search(r"\bctl\.\w+(\[[^]]*\])?\s*[-+]?=(?!=)", src), name  # no field writes
         assert "getattr" not in src, name
+
+
+def test_rarely_used_code_is_loaded_for_its_command_and_released():
+    # On the board .mpy bytecode lives in the heap: the trot, the help texts and calibration
+    # are imported when needed and forgotten after, so a dualpod walk never keeps them.
+    import sys
+    for name in ("trot", "trot_clock", "cmd_help", "calibration", "calib_store"):
+        sys.modules.pop(name, None)
+    ctl = controller.Controller(RobotConfig(), None, [].append, lambda: 0)
+    p = phone.Phone(ctl, [].append)
+    assert "trot" not in sys.modules
+    assert p.command("help", ("walk",)).startswith("ok walk x,y:-6..6")
+    assert p.command("calib", ()).startswith("ok id:centre")
+    assert p.command("gait", ("trot",)) == "ok gait trot"
+    assert ctl.gait.name == "trot" and "trot" in sys.modules
+    assert p.command("gait", ("crawl",)) == "ok gait crawl"
+    assert ctl.gait.name == "crawl"
+    for name in ("trot", "trot_clock", "cmd_help", "calibration", "calib_store"):
+        assert name not in sys.modules, name
+    assert p.command("gait", ("trot",)) == "ok gait trot"  # and back: imported afresh
+    assert ctl.gait.name == "trot"
