@@ -5,7 +5,7 @@ import bt_cmd
 import calib_store
 import health
 import rx28
-from controller import POSE, TEACH, WALK
+from modes import POSE, TEACH, WALK
 from robot_config import N_SERVOS
 
 CAPTURE_TOLERANCE = 60  # units (~18 deg): a captured centre further off means a wrong pose

@@ -1,5 +1,4 @@
-"""Motion controller: modes, safety and the control tick (gait -> trajectory -> IK -> one SYNC WRITE)."""
-import gait
+"""Motion controller: the control tick (gait -> trajectory -> IK -> one SYNC WRITE), stop/stand/pose, rate."""
 import gaits
 import ik
 import poses
@@ -9,48 +8,21 @@ from trajectory import FootTrajectories
 from compat import ticks_us, unload
 from math import ceil
 from tick import Ticker
-
-# Modes, as `status` reports them; only this module changes the mode.
-RELAXED = "relaxed"    # torque off, no frames sent
-TEACH = "teach"        # torque off: the user holds the legs in the calibration pose
-STANDUP = "standup"    # torque on, servos slewing slowly to the default stance
-IDLE = "idle"          # standing (default stance or a held pose)
-WALK = "walk"
-POSE = "pose"
-HOLD = "hold"          # frozen where it stood: estop, a tick fault or an unreachable target
-MANUAL = "manual"      # single servos moved by hand commands (set/jog); no IK
-MOVING = (WALK, POSE, STANDUP)
-TICK_FAILED = "tick failed"  # the fault latched by a failed tick (no heap needed to latch it)
+from modes import RELAXED, STANDUP, IDLE, WALK, POSE, HOLD, MANUAL, MOVING, Refused, busy
+from safety import Safety
+from walking import Walking, unreachable
 
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
-STANDUP_SECONDS = 2.5     # a limp femur folds ~1.7 rad from the stance: 1.5 s at that speed
 QUICK_STOP_SPEED = 120.0   # cm/s: a quick stop (deadman) runs the gait at least this fast...
 QUICK_STOP_MAX = 24        # ...but at most this many gait steps per tick
 RATES = (25, 50, 100)
 _ZERO_POSE = (0.0,) * 6
 
 
-class Refused(Exception):
-    """A request the robot cannot take now; str() is the reason (nothing was changed)."""
-
-
-def busy(what, cmd="stop"):
-    """The one wording of every busy refusal: "busy: walk; send 'stop' first"."""
-    return Refused("busy: %s; send '%s' first" % (what, cmd))
-
-
-def _unreachable(bad, also=""):
-    return Refused("unreachable: leg %d (%s) %s%s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]], also))
-
-
-def _toward0(v):
-    """v rounded toward zero to 0.1 (a reachable fraction stays reachable)."""
-    return int(v * 10) / 10
-
-
-class Controller(Ticker):
+class Controller(Ticker, Walking, Safety):
     """The robot's motion, free of hardware and of the phone: main.py's timer calls tick();
-    commands come through the public methods below, which raise Refused or return a short
+    commands come through the public methods (here, walking.Walking's walk requests and
+    safety.Safety's torque, estop and faults), which raise Refused or return a short
     description of what they did. Notices ("! ...") go out through send_line(str)."""
 
     def __init__(self, cfg, bus, send_line, clock_ms, clock_us=ticks_us, health=None):
@@ -135,21 +107,6 @@ class Controller(Ticker):
             else:
                 self._since_read += 1
 
-    def _check_health(self):
-        """Read one servo in the gap after the SYNC WRITE; stop on a fault, recover after."""
-        mon = self.health
-        mon.poll_one()
-        if self.health_fault is None:
-            f = mon.fault()
-            if f is not None:
-                self.health_fault = f
-                self.faults_reported += 1
-                self.stop()
-                self.notify("fault: %s; stopping, motion refused until it clears" % self.fault_text())
-        elif mon.cleared() and not mon.restore_torque(self.bus.write_u16):
-            self.notify("servo %d fault cleared" % self.health_fault[0])
-            self.health_fault = None
-
     def solve_all(self):
         """Servo values for the current foot points (boot, after calibration changes)
         -> None, or (leg, reason code) of the first unreachable foot."""
@@ -160,55 +117,12 @@ class Controller(Ticker):
                 return leg, code
         return None
 
-    def fault_text(self):
-        """The active fault as words ("servo 3 overheating 72 C, clears at 65 C or cooler"), or None."""
-        f = self.health_fault
-        if f is not None:
-            live = self.health.fault() if self.health is not None else None
-            sid, why = live if live is not None and live[0] == f[0] else f
-            hint = self.health.clears(why) if self.health is not None else ""
-            return "servo %d %s%s" % (sid, why, ", " + hint if hint else "")
-        return self.fault if self.mode == HOLD else None
-
     def _to_stance(self):
         """Feet onto the default stance at once (no pose), servo values solved -> solve_all()."""
         for leg in range(4):
             self.traj.place(leg, *self.home[leg])
         self.pose_move.current = [0.0] * 6
         return self.solve_all()
-
-    def _halt(self):
-        """Every foot stops where it is; no motion is running or queued."""
-        self.motion = None
-        self._hurry = 1
-        self.pending_walk = None
-        self.continuous = False
-        self.traj.stop()
-        if self.steer is not None:
-            self.steer.drop()
-
-    def _freeze(self, why):
-        """Hold the last valid pose, stop all motion, report once until 'stand' clears it."""
-        self._halt()
-        self.mode = HOLD
-        if self.fault is None:
-            self.fault = why
-            self.faults_reported += 1
-            self.notify("fault: " + why + " (holding; send stand)")
-
-    def _hold(self, kind):
-        """After a tick failed with exception class `kind`: hold where it stands, allocating
-        nothing; the first such fault is latched and its notice made due (report_failure)."""
-        self.mode = HOLD
-        if self.fault is None:
-            self.fault = TICK_FAILED
-            self.faults_reported += 1
-            self.failed = kind
-        self._halt()
-
-    def _failure_notice(self, name):
-        if self.fault is TICK_FAILED:  # not cleared by 'stand' meanwhile
-            self.notify("fault: tick failed: " + name + " (holding; send stand)")
 
     def _motion_finished(self):
         m = self.motion
@@ -247,87 +161,6 @@ class Controller(Ticker):
             raise Refused("servos moved by hand: send 'stand' first")
         if self.health_fault is not None:
             raise Refused("%s: motion refused until it clears" % self.fault_text())
-
-    def walk(self, x, y, w, z, speed, cycles):
-        """Validate and start (or re-aim) a walk; cycles 0 walks until stopped."""
-        self._needs_stance()
-        if self.mode == POSE or (self.mode == IDLE and self.pose_move.current != [0.0] * 6):
-            raise busy("posed", "stand")
-        # A drive key repeats every 50 ms: the same walk is validated once, not 300 IK solves
-        # per key (the key includes the kinematics' version, which calibration changes).
-        key = (x, y, w, z, self.kin.version)
-        same = key == self._walk_key
-        if same:
-            front, rear = self._walk_points
-        elif key == self._bad_walk[0]:
-            raise Refused(self._bad_walk[1])  # a new instance: a re-raised one grows its traceback
-        else:
-            front, rear = gait.walk_points(self.home, x, y, w)
-            bad = gait.check_walk(self.kin, self.home, front, rear, z)
-            if bad:
-                s = self._reach(x, y, w, z)
-                e = _unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
-                    _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
-                self._bad_walk = (key, str(e))
-                raise e
-            self._walk_key, self._walk_points = key, (front, rear)
-        st = self.steer
-        if st is not None:
-            st.asked(x, y, w, z)
-        if self.mode == WALK and not self.gait.stopping:
-            asked = self.gait.speed if st is None else st.speed_asked()  # the hold may speed the feet
-            if not (same and speed == asked):
-                self.gait.set_maneuver(front, rear, z, speed)
-                if st is not None:
-                    st.begin(True)  # the gait took the walk as asked: the hold corrects it afresh
-            self.gait.set_cycles(cycles)
-        elif self.mode in (WALK, STANDUP):
-            self.pending_walk = (front, rear, z, speed, cycles)
-        else:
-            self.gait.start(front, rear, z, speed, cycles)
-            self.motion = self.gait
-            self.mode = WALK
-            if st is not None:
-                st.begin(False)
-        self.continuous = cycles == 0
-
-    def _reach(self, x, y, w, z, steps=6):
-        """Largest fraction s (to 1/2^steps) for which walk s*x, s*y, s*w at lift z is reachable."""
-        lo, hi = 0.0, 1.0
-        for _ in range(steps):
-            s = (lo + hi) / 2
-            front, rear = gait.walk_points(self.home, s * x, s * y, s * w)
-            if gait.check_walk(self.kin, self.home, front, rear, z):
-                hi = s
-            else:
-                lo = s
-        return lo
-
-    def turn(self, deg, speed):
-        """Turn in place by deg (+ left) as the gyro measures it."""
-        self._needs_stance()
-        if self.mode != IDLE:
-            raise busy(self.mode)
-        if self.pose_move.current != [0.0] * 6:
-            raise busy("posed", "stand")
-        why = self.steer.start_turn(deg, speed) if self.steer else "turn needs the IMU (none)"
-        if why:
-            raise Refused(why)
-
-    def _start_pending(self):
-        if self.pending_walk is not None:
-            front, rear, z, speed, cycles = self.pending_walk
-            self.pending_walk = None
-            self.continuous = cycles == 0  # _motion_finished cleared it: the deadman must cover this walk
-            self.gait.start(front, rear, z, speed, cycles)
-            self.motion = self.gait
-            self.mode = WALK
-            if self.steer is not None:
-                self.steer.begin(False)
-
-    def walking_on(self):
-        """True while a walk without a cycle count runs and is not stopping (deadman territory)."""
-        return self.continuous and self.motion is self.gait and not self.gait.stopping
 
     def stop(self, quick=False):
         """Finish the step and set the feet down, or hold a pose where it is -> what it does.
@@ -379,33 +212,10 @@ class Controller(Ticker):
     def _pose(self, goal, speed):
         bad = self.pose_move.check(self.kin, goal)
         if bad:
-            raise _unreachable(bad)
+            raise unreachable(bad)
         self.pose_move.start(goal, speed)
         self.motion = self.pose_move
         self.mode = POSE
-
-    def set_speed(self, v):
-        """Default foot speed for the next walks and poses, and for the walk under way."""
-        self.speed = v
-        if self.mode == WALK:
-            self.gait.set_speed(v)
-
-    def retime(self, v):
-        """New foot speed for a walk without a cycle count under way (drive keys)."""
-        if self.mode == WALK and self.continuous:
-            self.gait.set_speed(v)
-
-    def set_gait(self, name):
-        if name not in gaits.GAITS:
-            raise Refused("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(gaits.GAITS))))
-        if self.mode == WALK:
-            raise busy(self.mode)
-        if name != self.gait.name:
-            old = self.gait.name
-            if self.motion is self.gait:  # a finished walk: nothing drives the feet any more
-                self.motion = None
-            self.gait = None  # the old gait is garbage before the new one is built
-            self.gait = gaits.build(name, self.traj, self.home, old)
 
     def set_rate(self, hz):
         """Control rate 25, 50 or 100 Hz, when the servo bus can carry it."""
@@ -427,67 +237,3 @@ class Controller(Ticker):
             self.steer.hd.set_rate(hz)
         if self.on_rate is not None:
             self.on_rate(hz)
-
-    def estop(self):
-        """Freeze where it stands (torque stays on)."""
-        self._halt()
-        if self.torque:
-            self.mode = HOLD
-
-    def relax(self, mode=RELAXED):
-        """Torque off: the robot goes limp (mode TEACH while calibration holds the legs)."""
-        self._halt()
-        self.torque = False
-        self.mode = mode
-        if self.bus is not None:
-            self.bus.torque_all(False)
-
-    def torque_on(self):
-        """Torque on, stand up slowly into the default stance -> what it does."""
-        if self.torque:
-            return "torque already on"
-        # RX-28s take a goal position as "torque on": stand up slowly into the default stance.
-        bad = self._to_stance()
-        if bad:
-            raise Refused("default stance unreachable: leg %d %s (check the calibration)" % (bad[0], ik.REASONS[bad[1]]))
-        if self.bus is not None:
-            self.bus.torque_all(True)
-        self.torque = True
-        self._begin_standup()
-        return "torque on, standing up"
-
-    def _begin_standup(self):
-        """Slew every servo slowly to the current servo values (the default stance)."""
-        self.motion = None
-        self.mode = STANDUP
-        self.slow = True
-        self.standup_ticks = int(STANDUP_SECONDS * self.cfg.tick_hz)
-
-    # ---- calibration ------------------------------------------------------------------
-
-    def move_servo(self, n, value):
-        """Manual mode: servo index n goes to value (within its limits); no IK until stand."""
-        lo, hi = self.cfg.limits_min[n], self.cfg.limits_max[n]
-        if not lo <= value <= hi:
-            raise Refused("servo %d: %d is outside its limits %d..%d" % (self.cfg.servo_ids[n], value, lo, hi))
-        self.motion = None
-        self.mode = MANUAL
-        self.units[n] = value
-
-    def recalibrated(self, before, torque_on=False):
-        """Re-derive everything from the edited cfg (torque first switched on when asked);
-        restore the calibration `before` and refuse if the default stance became unreachable."""
-        if torque_on:
-            self.bus.torque_all(True)
-            self.torque = True
-            self.mode = IDLE
-        self.kin.refresh()
-        bad = self._to_stance()
-        if bad:
-            self.cfg.apply_calibration(before)
-            self.kin.refresh()
-            self.solve_all()
-            raise Refused("refused: the default stance would be unreachable for leg %d (%s)" % (
-                bad[0], ik.REASONS[bad[1]]))
-        if self.torque and self.mode != MANUAL:
-            self._begin_standup()

@@ -10,7 +10,8 @@ import mpu6050
 import steer
 import rx28_bus
 from compat import ticks_ms, ticks_diff, sleep_ms, mem_free, unload
-from controller import Controller, HOLD, WALK, POSE
+from controller import Controller
+from modes import HOLD, WALK, POSE
 from phone import Phone
 from robot_config import RobotConfig
 

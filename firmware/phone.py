@@ -3,7 +3,7 @@ import bt_cmd
 import bt_reader
 from bt_cmd import ok, err
 from compat import ticks_diff, unload
-from controller import Refused, busy, WALK
+from modes import Refused, busy, WALK
 
 KEY_STEP = 2.5             # cm per drive key step
 KEY_TURN = 8.0             # deg per drive key step

@@ -8,7 +8,7 @@ import gait
 import heading
 from compat import const
 from math import sqrt
-from controller import IDLE, RELAXED
+from modes import IDLE, RELAXED
 
 BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
 KP = 0.8          # share of the heading error the correction turns away over one cycle

@@ -10,6 +10,7 @@ from hypothesis import HealthCheck, given, note, settings, strategies as st
 import bt_cmd
 import bt_reader
 import controller
+import safety
 import machine
 import phone
 import rx28_bus
@@ -141,7 +142,7 @@ class Robot:
 
 
 def standup_ticks():
-    return int(controller.STANDUP_SECONDS * RobotConfig().tick_hz)
+    return int(safety.STANDUP_SECONDS * RobotConfig().tick_hz)
 
 
 def feet_home(ctl):

@@ -4,6 +4,7 @@ import re
 
 import bt_cmd
 import controller
+import modes
 import phone
 from robot_config import RobotConfig
 
@@ -21,7 +22,7 @@ def test_a_refused_request_is_one_err_reply_and_changes_nothing():
     ctl = controller.Controller(RobotConfig(), None, [].append, lambda: 0)
     p = phone.Phone(ctl, [].append)
     assert p.command("walk", (1.0, 0.0, 0.0)) == "err torque is off: send 'torque on' first"
-    assert ctl.mode == controller.RELAXED and ctl.motion is None
+    assert ctl.mode == modes.RELAXED and ctl.motion is None
 
 
 def test_handlers_only_use_the_public_api():

@@ -1,0 +1,123 @@
+"""Walk requests of the motion controller: validation and reach, re-aiming, the queued walk, gaits, speed."""
+import gait
+import gaits
+import ik
+from modes import IDLE, WALK, POSE, STANDUP, Refused, busy
+from robot_config import LEG_NAMES
+
+
+def unreachable(bad, also=""):
+    return Refused("unreachable: leg %d (%s) %s%s" % (bad[0], LEG_NAMES[bad[0]], ik.REASONS[bad[1]], also))
+
+
+def _toward0(v):
+    """v rounded toward zero to 0.1 (a reachable fraction stays reachable)."""
+    return int(v * 10) / 10
+
+
+class Walking:
+    """The walking half of controller.Controller (a mixin: it shares the controller's state)."""
+
+    def walk(self, x, y, w, z, speed, cycles):
+        """Validate and start (or re-aim) a walk; cycles 0 walks until stopped."""
+        self._needs_stance()
+        if self.mode == POSE or (self.mode == IDLE and self.pose_move.current != [0.0] * 6):
+            raise busy("posed", "stand")
+        # A drive key repeats every 50 ms: the same walk is validated once, not 300 IK solves
+        # per key (the key includes the kinematics' version, which calibration changes).
+        key = (x, y, w, z, self.kin.version)
+        same = key == self._walk_key
+        if same:
+            front, rear = self._walk_points
+        elif key == self._bad_walk[0]:
+            raise Refused(self._bad_walk[1])  # a new instance: a re-raised one grows its traceback
+        else:
+            front, rear = gait.walk_points(self.home, x, y, w)
+            bad = gait.check_walk(self.kin, self.home, front, rear, z)
+            if bad:
+                s = self._reach(x, y, w, z)
+                e = unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
+                    _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
+                self._bad_walk = (key, str(e))
+                raise e
+            self._walk_key, self._walk_points = key, (front, rear)
+        st = self.steer
+        if st is not None:
+            st.asked(x, y, w, z)
+        if self.mode == WALK and not self.gait.stopping:
+            asked = self.gait.speed if st is None else st.speed_asked()  # the hold may speed the feet
+            if not (same and speed == asked):
+                self.gait.set_maneuver(front, rear, z, speed)
+                if st is not None:
+                    st.begin(True)  # the gait took the walk as asked: the hold corrects it afresh
+            self.gait.set_cycles(cycles)
+        elif self.mode in (WALK, STANDUP):
+            self.pending_walk = (front, rear, z, speed, cycles)
+        else:
+            self.gait.start(front, rear, z, speed, cycles)
+            self.motion = self.gait
+            self.mode = WALK
+            if st is not None:
+                st.begin(False)
+        self.continuous = cycles == 0
+
+    def _reach(self, x, y, w, z, steps=6):
+        """Largest fraction s (to 1/2^steps) for which walk s*x, s*y, s*w at lift z is reachable."""
+        lo, hi = 0.0, 1.0
+        for _ in range(steps):
+            s = (lo + hi) / 2
+            front, rear = gait.walk_points(self.home, s * x, s * y, s * w)
+            if gait.check_walk(self.kin, self.home, front, rear, z):
+                hi = s
+            else:
+                lo = s
+        return lo
+
+    def turn(self, deg, speed):
+        """Turn in place by deg (+ left) as the gyro measures it."""
+        self._needs_stance()
+        if self.mode != IDLE:
+            raise busy(self.mode)
+        if self.pose_move.current != [0.0] * 6:
+            raise busy("posed", "stand")
+        why = self.steer.start_turn(deg, speed) if self.steer else "turn needs the IMU (none)"
+        if why:
+            raise Refused(why)
+
+    def _start_pending(self):
+        if self.pending_walk is not None:
+            front, rear, z, speed, cycles = self.pending_walk
+            self.pending_walk = None
+            self.continuous = cycles == 0  # _motion_finished cleared it: the deadman must cover this walk
+            self.gait.start(front, rear, z, speed, cycles)
+            self.motion = self.gait
+            self.mode = WALK
+            if self.steer is not None:
+                self.steer.begin(False)
+
+    def walking_on(self):
+        """True while a walk without a cycle count runs and is not stopping (deadman territory)."""
+        return self.continuous and self.motion is self.gait and not self.gait.stopping
+
+    def set_speed(self, v):
+        """Default foot speed for the next walks and poses, and for the walk under way."""
+        self.speed = v
+        if self.mode == WALK:
+            self.gait.set_speed(v)
+
+    def retime(self, v):
+        """New foot speed for a walk without a cycle count under way (drive keys)."""
+        if self.mode == WALK and self.continuous:
+            self.gait.set_speed(v)
+
+    def set_gait(self, name):
+        if name not in gaits.GAITS:
+            raise Refused("gait '%s' is not available (have: %s)" % (name, " ".join(sorted(gaits.GAITS))))
+        if self.mode == WALK:
+            raise busy(self.mode)
+        if name != self.gait.name:
+            old = self.gait.name
+            if self.motion is self.gait:  # a finished walk: nothing drives the feet any more
+                self.motion = None
+            self.gait = None  # the old gait is garbage before the new one is built
+            self.gait = gaits.build(name, self.traj, self.home, old)
