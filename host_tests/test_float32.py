@@ -7,6 +7,7 @@ import poses
 import ik
 import trajectory
 import trot
+import trot_clock
 from robot_config import RobotConfig
 from test_gait import run as run_gait
 from trajectory import FootTrajectories
@@ -22,7 +23,7 @@ def f32(fn):
 def single(monkeypatch):
     """Math of the motion modules in float32; a config whose numbers are float32."""
     for mod, names in ((ik, ("sqrt", "atan2", "acos", "cos", "sin")), (gait, ("cos", "sin", "sqrt")),
-                       (trajectory, ("sqrt",)), (trot, ("cos",))):
+                       (trajectory, ("sqrt",)), (trot_clock, ("cos", "sin"))):
         for name in names:
             monkeypatch.setattr(mod, name, f32(getattr(np, {"atan2": "arctan2", "acos": "arccos"}.get(name, name))))
     cfg = RobotConfig()
