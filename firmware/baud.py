@@ -3,7 +3,7 @@ together, rolled back if one is lost); the boot search.
 
 Loaded for the `rate` and `baud` commands and the boot search only, and released after them."""
 import rx28
-from controller import MOVING, Refused, busy
+from modes import MOVING, Refused, busy
 from health import scan
 from robot_config import SERVO_RATES as RATES
 from servo_out import COMPUTE_BUDGET_US, POS_BYTES, SPEED_BYTES, health_us

@@ -13,7 +13,7 @@ CAPTURE_TOLERANCE = 60  # units (~18 deg): a captured centre further off means a
 
 class Calibration:
     """Handlers for the phone's command table; they edit ctl.cfg and tell the motion controller
-    through its public API (ctl.relax, move_servo, recalibrated raise controller.Refused)."""
+    through its public API (ctl.relax, move_servo, recalibrated raise modes.Refused)."""
 
     def __init__(self, ctl, store_path=None):
         self.ctl = ctl
