@@ -7,9 +7,6 @@ from compat import const
 PING = const(0x01)
 READ = const(0x02)
 WRITE = const(0x03)
-REG_WRITE = const(0x04)
-ACTION = const(0x05)
-RESET = const(0x06)
 SYNC_WRITE = const(0x83)
 
 BROADCAST_ID = const(0xFE)
@@ -47,9 +44,6 @@ ERR_RANGE = const(8)
 ERR_CHECKSUM = const(16)
 ERR_OVERLOAD = const(32)
 ERR_INSTRUCTION = const(64)
-_ERROR_BITS = ((ERR_VOLTAGE, "voltage"), (ERR_ANGLE, "angle_limit"), (ERR_OVERHEAT, "overheat"),
-               (ERR_RANGE, "range"), (ERR_CHECKSUM, "checksum"), (ERR_OVERLOAD, "overload"),
-               (ERR_INSTRUCTION, "instruction"))
 
 # Result codes of parse_status, Bus.transact and the Bus helpers
 OK = const(0)
@@ -67,14 +61,6 @@ _TRUNC = const(1)
 _BAD = const(2)
 _OTHER = const(4)
 _TIMEOUT_RESULT = (TIMEOUT, 0, 0)
-
-
-def error_names(err):
-    names = []
-    for bit, name in _ERROR_BITS:
-        if err & bit:
-            names.append(name)
-    return names
 
 
 def load_signed(raw):

@@ -153,9 +153,9 @@ def test_builders_refuse_bad_args():
 
 
 def test_error_names():
-    assert rx28.error_names(0) == []
-    assert rx28.error_names(0x24) == ["overheat", "overload"]
-    assert rx28.error_names(0x7F) == ["voltage", "angle_limit", "overheat", "range", "checksum",
+    assert dxl_extra.error_names(0) == []
+    assert dxl_extra.error_names(0x24) == ["overheat", "overload"]
+    assert dxl_extra.error_names(0x7F) == ["voltage", "angle_limit", "overheat", "range", "checksum",
                                       "overload", "instruction"]
 
 

@@ -4,6 +4,7 @@ from hypothesis import given, settings, strategies as st
 
 import machine
 import rx28
+import dxl_extra
 import rx28_bus
 
 
@@ -73,13 +74,13 @@ def test_error_byte_with_bit7_is_corrupt():
 def test_each_error_bit_alone(bit, name):
     code, err, params = parse(status(1, b"\x05", bit))
     assert (code, err, params) == (rx28.SERVO_ERROR, bit, b"\x05")
-    assert rx28.error_names(err) == [name]
+    assert dxl_extra.error_names(err) == [name]
 
 
 def test_combined_error_bits():
     pkt = hexbytes("FF FF 01 02 24 D8")
     assert parse(pkt)[:2] == (rx28.SERVO_ERROR, 0x24)
-    assert rx28.error_names(0x24) == ["overheat", "overload"]
+    assert dxl_extra.error_names(0x24) == ["overheat", "overload"]
     assert parse(status(1, err=0x7F))[:2] == (rx28.SERVO_ERROR, 0x7F)
 
 
