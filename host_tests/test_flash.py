@@ -160,7 +160,7 @@ def test_dry_run_changes_nothing(rig, capsys):
     out = capsys.readouterr().out
     assert rig.files() == {}
     assert all(c[:3] == ["connect", "/dev/ttyACM7", "exec"] for c in rig.calls())  # only the read-only queries
-    assert "mpy-cross" in out and "-march=armv7emsp" in out
+    assert "mpy-cross" in out and "-march=armv7emsp" in out and " -O3 " in out  # no line tables: less heap
     assert "would run" in out and ":gait.mpy" in out and ":main.py" in out and "reset" in out
 
 

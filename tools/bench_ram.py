@@ -22,7 +22,7 @@ import sys
 import tempfile
 from concurrent.futures import ThreadPoolExecutor
 
-from tools import fwload, mpvm
+from tools import flash, fwload, mpvm
 from tools.fwload import ROOT
 
 fwload.add_to_path()  # robot_config by bare name, for the servo centres
@@ -111,7 +111,7 @@ def modules():
 
 
 def compile_mpy(names, board_src, probe=False):
-    """{vm path: .mpy bytes} as tools/flash.py builds them (mpy-cross -s NAME; bytecode only).
+    """{vm path: .mpy bytes} as tools/flash.py builds them (mpy-cross MPY_FLAGS -s NAME; bytecode only).
 
     probe: each module starts with `raise SystemExit`, so importing it loads its code and runs
     nothing."""
@@ -124,7 +124,8 @@ def compile_mpy(names, board_src, probe=False):
             path = os.path.join(tmp, n + ".py")
             with open(path, "w") as f:
                 f.write(src)
-            subprocess.run([MPY_CROSS, "-s", n + ".py", "-o", path[:-3] + ".mpy", path], check=True)
+            subprocess.run([MPY_CROSS, *flash.MPY_FLAGS, "-s", n + ".py", "-o", path[:-3] + ".mpy", path],
+                           check=True)
             with open(path[:-3] + ".mpy", "rb") as f:
                 out["/fw/%s.mpy" % n] = f.read()
     return out

@@ -144,6 +144,11 @@ def heap_warning(free, low):
     return "warning: the firmware is short of heap on this board: " + "; ".join(problems) + ".\n" + HEAP_FIX
 
 
+# -O3: no line-number tables (tracebacks on the board name the file and function, not the line):
+# about 7 % less bytecode, and on the board bytecode loaded from .mpy lives in the heap.
+MPY_FLAGS = ("-O3",)
+
+
 def counterpart(name):
     """The other form of the same module (foo.py <-> foo.mpy); None for main.py/boot.py."""
     if name in SOURCE_ONLY:
@@ -161,7 +166,7 @@ def build_plan(sources, build_dir, mpy_cross, march, compile=True):
         else:
             out = Path(build_dir) / f"{src.stem}.mpy"
             # -s: embed only the file name, so tracebacks read "gait.py" and the output is path-independent
-            cmd = [mpy_cross, f"-march={march}", "-s", src.name, "-o", str(out), str(src)]
+            cmd = [mpy_cross, f"-march={march}", *MPY_FLAGS, "-s", src.name, "-o", str(out), str(src)]
             jobs.append((cmd, out, out.name))
     return jobs
 
