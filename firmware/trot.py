@@ -109,7 +109,10 @@ class Trot(TrotClock):
 
     def segment_due(self):
         """True when this tick's update() starts a cycle (installing a pending maneuver)."""
-        return self.active and not self.stopping and self._t == 0
+        if not self.active or self.stopping or self._t:
+            return False
+        # the cycle start that ends a counted walk begins its ramp-down, not a new segment
+        return not (self.cycles and self._tick and self.cycles_done + 1 >= self.cycles)
 
     def set_maneuver(self, front, rear, lift, speed):
         """New front/rear points, lift and speed; timed at the next cycle start."""

@@ -193,16 +193,21 @@ def test_hold_steers_against_a_measured_drift_within_its_bound():
     assert " heading=" in r.cmd("status") and r.cmd("status").endswith("hold=on")
 
 
-def test_target_moves_by_exactly_4w_per_cycle():
+@pytest.mark.parametrize("gait_name", ["dualpod", "crawl", "trot"])
+def test_target_moves_by_exactly_4w_per_cycle(gait_name):
+    # the trot's ramp-down after its last cycle is not a segment of its own (it was: +w per
+    # extra cycle, and a held 4-cycle trot turn of 80 deg ended at 98 in the twin)
     r = Robot()
     r.run(3.5)
+    assert r.cmd("gait", gait_name) == "ok gait " + gait_name
     r.send("walk 0 0 5 3 30 2")
     r.run(0.2)
     hd = r.ctl.steer.hd
     t0 = hd.degrees(r.ctl.steer.target)
-    r.run(6.0)
+    r.run(6.0 if gait_name != "crawl" else 14.0)  # the crawl lifts one foot at a time
     assert "! walk done: 2 cycles" in r.replies
-    assert abs(hd.degrees(hd.wrap(r.ctl.steer.target)) - t0 - 40.0) < 0.01
+    # 4w per cycle for the dualpod and the trot; the crawl's body travels 2 steps a cycle
+    assert abs(hd.degrees(hd.wrap(r.ctl.steer.target)) - t0 - 2 * 5.0 * r.ctl.gait.cycle_distance) < 0.01
 
 
 def test_imu_failing_mid_walk_drops_to_open_loop_and_the_walk_goes_on():
