@@ -182,3 +182,14 @@ def test_video_without_gl_fails_clearly():
                          capture_output=True, text=True, timeout=60)
     assert got.returncode == 2
     assert "--video needs offscreen OpenGL" in got.stderr
+
+
+def test_trot_turn_in_place_matches_the_kinematic_runner():
+    """The twin as the CLI runs it (its MPU-6050 on, the heading hold on) and the kinematic
+    body (no IMU) end a 4-cycle trot turn in place within 4 deg of each other."""
+    script = SETTLE + "gait trot\nwalk 0 0 5 3 30 4\n@wait done\n"
+    twin = simulate(script, imu="mpu6050")[1]
+    kinematic = Simulation(parse_script(script), physics="none").run()
+    assert twin["cycles"] == kinematic["cycles"] == 4 and not twin["fell"]
+    assert abs(kinematic["heading_deg"] - 80.0) < 1.0
+    assert abs(twin["heading_deg"] - kinematic["heading_deg"]) < 4.0
