@@ -107,28 +107,12 @@ class Trot(TrotClock):
         self.stopping = False
         self.active = True
 
-    def segment_due(self):
-        """True when this tick's update() starts a cycle (installing a pending maneuver)."""
-        if not self.active or self.stopping or self._t:
-            return False
-        # the cycle start that ends a counted walk begins its ramp-down, not a new segment
-        return not (self.cycles and self._tick and self.cycles_done + 1 >= self.cycles)
-
     def set_maneuver(self, front, rear, lift, speed):
         """New front/rear points, lift and speed; timed at the next cycle start."""
         self._new = (front, rear)
         self.lift = lift
         self.speed = speed
         self._pending = True
-
-    def set_cycles(self, cycles):
-        """End after `cycles` more cycles from now (0: trot until stopped)."""
-        self.cycles = self.cycles_done + cycles if cycles else 0
-
-    def stop(self):
-        """Ramp the step down over one cycle and bring every foot home."""
-        if self.active and not self.stopping:
-            self._stop_at(self._tick)
 
     def update(self):
         """Call once per tick before the trajectory advances. False once all feet are home."""

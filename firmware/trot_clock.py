@@ -1,4 +1,4 @@
-"""The trot's clock: stance/swing/cycle ticks, the amplitude ramp, the planned stop, swing tables."""
+"""The trot's clock: stance/swing/cycle ticks, cycles and segments, the amplitude ramp, the planned stop, swing tables."""
 from math import cos, sin, pi
 from compat import const
 
@@ -48,6 +48,22 @@ class TrotClock:
         """New stance foot speed, timed at the next cycle start."""
         self.speed = speed
         self._pending = True
+
+    def segment_due(self):
+        """True when this tick's update() starts a cycle (installing a pending maneuver)."""
+        if not self.active or self.stopping or self._t:
+            return False
+        # the cycle start that ends a counted walk begins its ramp-down, not a new segment
+        return not (self.cycles and self._tick and self.cycles_done + 1 >= self.cycles)
+
+    def set_cycles(self, cycles):
+        """End after `cycles` more cycles from now (0: trot until stopped)."""
+        self.cycles = self.cycles_done + cycles if cycles else 0
+
+    def stop(self):
+        """Ramp the step down over one cycle and bring every foot home."""
+        if self.active and not self.stopping:
+            self._stop_at(self._tick)
 
     def _level(self, T, stop_T, stop_c):
         """Ramp level (0..R, amplitude = level / R) of tick T: up over the first R ticks,
