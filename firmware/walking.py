@@ -2,6 +2,7 @@
 import gait
 import gaits
 import ik
+from compat import mem_free
 from modes import IDLE, WALK, POSE, STANDUP, Refused, busy
 from robot_config import LEG_NAMES
 
@@ -120,4 +121,9 @@ class Walking:
             if self.motion is self.gait:  # a finished walk: nothing drives the feet any more
                 self.motion = None
             self.gait = None  # the old gait is garbage before the new one is built
-            self.gait = gaits.build(name, self.traj, self.home, old)
+            try:
+                self.gait = gaits.build(name, self.traj, self.home, old)
+            except MemoryError:  # its module did not fit in the heap: keep the gait there was
+                self.gait = gaits.build(old, self.traj, self.home, name)
+                raise Refused("gait %s: not enough memory to load it (free heap %s); still %s" % (
+                    name, mem_free() if mem_free else "?", old))

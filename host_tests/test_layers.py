@@ -53,3 +53,19 @@ def test_rarely_used_code_is_loaded_for_its_command_and_released():
         assert name not in sys.modules, name
     assert p.command("gait", ("trot",)) == "ok gait trot"  # and back: imported afresh
     assert ctl.gait.name == "trot"
+
+
+def test_a_gait_that_does_not_fit_the_heap_is_refused_and_the_old_one_stays(monkeypatch):
+    import gaits
+    real = gaits.gait_class
+
+    def no_heap(name):
+        if name == "trot":
+            raise MemoryError("memory allocation failed")
+        return real(name)
+    monkeypatch.setattr(gaits, "gait_class", no_heap)
+    ctl = controller.Controller(RobotConfig(), None, [].append, lambda: 0)
+    p = phone.Phone(ctl, [].append)
+    r = p.command("gait", ("trot",))
+    assert r.startswith("err gait trot: not enough memory") and r.endswith("still dualpod"), r
+    assert ctl.gait.name == "dualpod" and ctl.gait.traj is ctl.traj
