@@ -94,6 +94,37 @@ def _crawl_phases():
 CRAWL_PHASES = _crawl_phases()
 
 
+def spread(front, rear):
+    """The longest front-to-rear foot line, squared (it times the gait's phases)."""
+    m = 0.0
+    for i in range(len(front)):
+        f, r = front[i], rear[i]
+        d = (f[0] - r[0]) * (f[0] - r[0]) + (f[1] - r[1]) * (f[1] - r[1])
+        if d > m:
+            m = d
+    return m
+
+
+def turn_envelope(kin, home, x, y, w, z, bound):
+    """The largest turn correction (deg, bound halved until it fits, else 0) that keeps walk
+    x y w at lift z reachable both ways."""
+    b = bound
+    while b >= 0.5:
+        ok = True
+        for s in (b, -b):
+            if not -30 <= w + s <= 30:
+                ok = False
+                break
+            front, rear = walk_points(home, x, y, w + s)
+            if check_walk(kin, home, front, rear, z):
+                ok = False
+                break
+        if ok:
+            return b
+        b *= 0.5
+    return 0.0
+
+
 class PhaseGait:
     """Steps through a cyclic phase table; a phase starts when every foot has arrived.
     Implements the gait protocol (see gaits.py).

@@ -26,17 +26,6 @@ def _clamp(v, b):
     return b if v > b else (-b if v < -b else v)
 
 
-def _spread(front, rear):
-    """The longest front-to-rear foot line, squared (it times the gait's phases)."""
-    m = 0.0
-    for i in range(len(front)):
-        f, r = front[i], rear[i]
-        d = (f[0] - r[0]) * (f[0] - r[0]) + (f[1] - r[1]) * (f[1] - r[1])
-        if d > m:
-            m = d
-    return m
-
-
 class Steer:
     """Owned by the controller: tick() every tick before the gait runs, asked() for every walk
     asked, begin() when the gait takes it, walk_done() when it ends, drop() when the robot stops."""
@@ -63,7 +52,7 @@ class Steer:
         self._k = 0
         self._segs = 1
         self._x = self._y = self._w = 0.0
-        self._d2 = 0.0        # _spread() of the walk as asked
+        self._d2 = 0.0        # gait.spread() of the walk as asked
         self._v = self._vs = 0.0  # the walk's speed as asked, and as this module set it
         self._key = None      # the walk whose correction bound was measured
         self._first = True
@@ -103,31 +92,13 @@ class Steer:
             key = (x, y, w, z, self.ctl.kin.version)
             if key != self._key:
                 self._key = key
-                self.bound = self.envelope(self.ctl.kin, self.ctl.home, x, y, w, z)
-                self._d2 = _spread(*gait.walk_points(self.ctl.home, x, y, w))
+                self.bound = gait.turn_envelope(self.ctl.kin, self.ctl.home, x, y, w, z, BOUND)
+                self._d2 = gait.spread(*gait.walk_points(self.ctl.home, x, y, w))
 
     def speed_asked(self):
         """The walk's speed as asked (a correction speeds the feet up a little)."""
         g = self.ctl.gait
         return self._v if self.active and g.speed == self._vs else g.speed
-
-    def envelope(self, kin, home, x, y, w, z):
-        """The largest correction bound (deg) that keeps the walk reachable both ways."""
-        b = BOUND
-        while b >= 0.5:
-            ok = True
-            for s in (b, -b):
-                if not -30 <= w + s <= 30:
-                    ok = False
-                    break
-                front, rear = gait.walk_points(home, x, y, w + s)
-                if gait.check_walk(kin, home, front, rear, z):
-                    ok = False
-                    break
-            if ok:
-                return b
-            b *= 0.5
-        return 0.0
 
     def begin(self, renew):
         """The gait took the asked walk (renew: a walk under way; its target is kept)."""
@@ -201,7 +172,7 @@ class Steer:
         gait.walk_points(self.ctl.home, self._x, self._y, w, front, rear)
         if g.speed != self._vs:
             self._v = g.speed  # `speed` or a key speed changed it meanwhile
-        d2, l2 = _spread(front, rear), g.lift * g.lift
+        d2, l2 = gait.spread(front, rear), g.lift * g.lift
         k = (d2 + l2) / (self._d2 + l2) if self._d2 + l2 > 0 else 1.0  # the swing
         if self._d2 > 0 and d2 / self._d2 > k:
             k = d2 / self._d2  # the stance
