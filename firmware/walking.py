@@ -55,11 +55,7 @@ class Walking:
         elif self.mode in (WALK, STANDUP):
             self.pending_walk = (front, rear, z, speed, cycles)
         else:
-            self.gait.start(front, rear, z, speed, cycles)
-            self.motion = self.gait
-            self.mode = WALK
-            if st is not None:
-                st.begin(False)
+            self._begin_walk(front, rear, z, speed, cycles)
         self.continuous = cycles == 0
 
     def _reach(self, x, y, w, z, steps=6):
@@ -85,16 +81,20 @@ class Walking:
         if why:
             raise Refused(why)
 
+    def _begin_walk(self, front, rear, z, speed, cycles):
+        """The gait takes a validated walk from standing (the hold starts on it)."""
+        self.continuous = cycles == 0
+        self.gait.start(front, rear, z, speed, cycles)
+        self.motion = self.gait
+        self.mode = WALK
+        if self.steer is not None:
+            self.steer.begin(False)
+
     def _start_pending(self):
         if self.pending_walk is not None:
-            front, rear, z, speed, cycles = self.pending_walk
+            walk = self.pending_walk
             self.pending_walk = None
-            self.continuous = cycles == 0  # _motion_finished cleared it: the deadman must cover this walk
-            self.gait.start(front, rear, z, speed, cycles)
-            self.motion = self.gait
-            self.mode = WALK
-            if self.steer is not None:
-                self.steer.begin(False)
+            self._begin_walk(*walk)  # sets `continuous` again: the deadman must cover this walk
 
     def walking_on(self):
         """True while a walk without a cycle count runs and is not stopping (deadman territory)."""
