@@ -26,6 +26,7 @@ SEG_BYTES = array("i", [0] * MAX_SEGMENTS)    # heap bytes allocated by those ti
 SEG_MAX = array("i", [0] * MAX_SEGMENTS)      # the largest single tick
 SEG_ALL = array("i", [0] * MAX_SEGMENTS)      # everything allocated in the segment (ticks + loop)
 SEG_ERRS = array("i", [0] * MAX_SEGMENTS)     # reply lines starting with "err" or "! fault"
+BOOT_MODULES = ()                             # modules present at the baseline (the stubs)
 BASE = array("i", [0, 0])                     # baseline heap, last measured heap
 
 now_us = 0
@@ -482,6 +483,8 @@ def select(k):
 
 
 def base():
+    global BOOT_MODULES
+    BOOT_MODULES = tuple(sys.modules)  # the stubs: what release() keeps
     BASE[0] = gc.mem_alloc()
 
 
@@ -521,9 +524,12 @@ def loaded(names, i):
 
 
 def release():
-    """Forget the firmware's objects (the next go() boots afresh) and rewind the clock."""
+    """Forget the firmware's objects and modules (the next go() boots afresh, as after a reset)
+    and rewind the clock."""
     global MAIN, now_us, next_tick_us, script_i, seg, seg_start
     MAIN = None
+    for name in [n for n in sys.modules if n not in BOOT_MODULES]:
+        del sys.modules[name]
     TIMER.callback = None
     BT.last_buf = None
     BT.arrive(b"")
