@@ -61,6 +61,9 @@ class Controller(Ticker, Walking, Safety):
         self.faults_reported = 0
         self.health_fault = None  # latched (servo id, reason) until the cause is gone
         self.steer = None  # steer.Steer (heading, hold, turns, falls) once main.py probed the IMU
+        # Without one (none fitted, or it failed at boot and its code was released): why, and
+        # the `imu` reply.
+        self.no_imu = ("none", "imu none")
         self.solve_all()
 
     # ---- the control tick -------------------------------------------------------------

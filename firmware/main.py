@@ -5,9 +5,6 @@ import micropython
 
 import board
 import health
-import heading
-import mpu6050
-import steer
 import rx28_bus
 from compat import ticks_ms, ticks_diff, sleep_ms, mem_free, unload
 from controller import Controller
@@ -36,6 +33,23 @@ def find_servos(bus, cfg, set_uart):
         return baud.boot(bus, cfg, cfg.saved_baud or board.SERVO_BAUD, set_uart)
     finally:
         unload("baud")
+
+
+def attach_imu(ctl, cfg):
+    """The heading hold on ctl when the MPU-6050 answers; else the boot warning, and its code
+    (about 9 KB of heap as .mpy) is released: a chip that failed at boot is not tried again."""
+    import heading
+    import mpu6050
+    import steer
+    i2c = machine.I2C(board.IMU_I2C, freq=board.IMU_FREQ)
+    hd = heading.Heading(mpu6050.MPU6050(i2c, board.IMU_ADDR), cfg.tick_hz)
+    why = hd.start()
+    if why is None:
+        ctl.steer = steer.Steer(ctl, hd)
+        return
+    ctl.notify("warning: no IMU (%s): heading hold off, open loop" % why)
+    ctl.no_imu = (why, hd.report())
+    unload("heading", "mpu6050", "steer")
 
 
 def run():
@@ -77,12 +91,7 @@ def run():
     ctl.notify(servos)
     ctl.on_baud = set_servo_baud
     if board.IMU_I2C is not None:
-        i2c = machine.I2C(board.IMU_I2C, freq=board.IMU_FREQ)
-        hd = heading.Heading(mpu6050.MPU6050(i2c, board.IMU_ADDR), cfg.tick_hz)
-        why = hd.start()
-        if why:
-            ctl.notify("warning: no IMU (%s): heading hold off, open loop" % why)
-        ctl.steer = steer.Steer(ctl, hd)
+        attach_imu(ctl, cfg)
     tick = ctl.tick  # bound once: the timer must not allocate a bound method per tick
 
     def on_timer(_t):

@@ -43,17 +43,6 @@ class Phone:
         self.heap_free = -1  # bytes free after main.py's last collection (-1: not known)
         self.heap_low = -1   # the lowest free heap main.py saw since boot
         self.calib_path = calib_path  # None: calib_store.DEFAULT_PATH
-        # Every command the phone can send (bt_cmd.TABLE parses them) and its handler.
-        self.handlers = {
-            "walk": self.walk, "stop": self.stop, "stand": self.stand, "pose": self.pose,
-            "speed": self.speed, "gait": self.gait, "timeout": self.timeout, "rate": self.rate,
-            "baud": self.baud,
-            "status": self.status, "estop": self.estop, "relax": self.relax,
-            "torque": self.torque, "help": self.help, "turn": self.turn,
-            "heading": self.heading, "imu": self.imu,
-        }
-        for name in ON_DEMAND:
-            self.handlers[name] = self._on_demand(name)
 
     # ---- bytes in, replies out --------------------------------------------------------
 
@@ -109,23 +98,23 @@ class Phone:
 
     def command(self, name, args):
         """Run one parsed command -> its single reply line."""
-        handler = self.handlers.get(name)
-        if handler is None:
-            return err("'%s' is not available in this firmware" % name)
         try:
-            return handler(args)
+            if name in ON_DEMAND:
+                return self._on_demand(name, args)
+            handler = HANDLERS.get(name)
+            if handler is None:
+                return err("'%s' is not available in this firmware" % name)
+            return handler(self, args)
         except Refused as e:
             return err(str(e))
 
-    def _on_demand(self, name):
-        """The handler of a calibration command: loads its module, runs it, releases it."""
-        def handler(a):
-            import calibration
-            try:
-                return calibration.run(name, self.ctl, self.calib_path, a)
-            finally:
-                unload("calibration", "calib_store")
-        return handler
+    def _on_demand(self, name, a):
+        """A calibration command: loads its module, runs it, releases it."""
+        import calibration
+        try:
+            return calibration.run(name, self.ctl, self.calib_path, a)
+        finally:
+            unload("calibration", "calib_store")
 
     # ---- motion commands --------------------------------------------------------------
 
@@ -196,14 +185,14 @@ class Phone:
     def heading(self, a):
         st = self.ctl.steer
         why = st.set_hold(a[0] == "hold") if st is not None else (
-            None if a[0] == "free" else "heading hold needs the IMU (none)")
+            None if a[0] == "free" else "heading hold needs the IMU (%s)" % self.ctl.no_imu[0])
         if why:
             raise Refused(why)
         return ok("heading hold" if a[0] == "hold" else "heading free (open loop)")
 
     def imu(self, a):
         st = self.ctl.steer
-        return ok(st.report() if st is not None else "imu none")
+        return ok(st.report() if st is not None else self.ctl.no_imu[1])
 
     def estop(self, a):
         self.ctl.estop()
@@ -255,3 +244,14 @@ class Phone:
             self.typed = False
         except Refused:
             pass  # keys get no reply: a refused key changes nothing
+
+
+# Every other command the phone can send (bt_cmd.TABLE parses them) and its handler: one table
+# for all phones (a bound method per command in each Phone would cost about 1.3 KB of heap).
+HANDLERS = {
+    "walk": Phone.walk, "stop": Phone.stop, "stand": Phone.stand, "pose": Phone.pose,
+    "speed": Phone.speed, "gait": Phone.gait, "timeout": Phone.timeout, "rate": Phone.rate,
+    "baud": Phone.baud, "status": Phone.status, "estop": Phone.estop, "relax": Phone.relax,
+    "torque": Phone.torque, "help": Phone.help, "turn": Phone.turn, "heading": Phone.heading,
+    "imu": Phone.imu,
+}

@@ -77,7 +77,7 @@ class Walking:
             raise busy(self.mode)
         if self.pose_move.current != [0.0] * 6:
             raise busy("posed", "stand")
-        why = self.steer.start_turn(deg, speed) if self.steer else "turn needs the IMU (none)"
+        why = self.steer.start_turn(deg, speed) if self.steer else "turn needs the IMU (%s)" % self.no_imu[0]
         if why:
             raise Refused(why)
 

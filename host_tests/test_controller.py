@@ -657,13 +657,13 @@ def test_tick_exception_holds_reports_once_and_stand_recovers():
     assert len([t for t in r.notices() if t.startswith("! fault")]) == 2
 
 
-def test_command_exception_is_one_err_reply():
+def test_command_exception_is_one_err_reply(monkeypatch):
     r = Robot()
 
-    def boom(a):
+    def boom(_phone, a):
         raise ValueError("x")
 
-    r.phone.handlers["speed"] = boom
+    monkeypatch.setitem(phone.HANDLERS, "speed", boom)
     assert r.send("speed 5") == ["err internal error: ValueError"]
     assert r.phone.errors == 1 and r.ctl.errors == 0
     assert " errors=1 " in r.reply("status")

@@ -1,6 +1,7 @@
 """Heading estimate (bias at rest, yaw, failures, falls) and the controller's heading hold, turns and
 fallbacks, with the twin's chip model on the stub I2C fed with chosen body rates."""
 import math
+import sys
 
 import machine
 import pytest
@@ -238,6 +239,23 @@ def test_no_imu_keeps_open_loop_and_refuses_turns():
     assert r.cmd("heading", "free") == "ok heading free (open loop)"
     assert r.cmd("imu") == "ok imu off: no answer at 0x68; errors=0; open loop"
     assert "heading=" not in r.cmd("status")
+
+
+def test_an_imu_absent_at_boot_is_released_and_answers_as_a_failed_one():
+    # main.py forgets the heading hold's modules when the chip does not answer at boot (their
+    # .mpy code is about 9 KB of heap); the replies are the ones a failed IMU gives (above).
+    from tools.sim.runner import Simulation, parse_script
+    sim = Simulation(parse_script("@wait 3\nimu\nheading hold\nturn 90\nheading free\n"))
+    loaded = set()
+    sim.sync_hooks.append(lambda *a: loaded.update({"heading", "mpu6050", "steer"} & set(sys.modules)))
+    m = sim.run()
+    assert "! warning: no IMU (no answer at 0x68): heading hold off, open loop" in m["notices"]
+    assert m["replies"] == ["ok imu off: no answer at 0x68; errors=0; open loop",
+                            "err heading hold needs the IMU (no answer at 0x68)",
+                            "err turn needs the IMU (no answer at 0x68)",
+                            "ok heading free (open loop)"]
+    assert sim.ctl.steer is None and sim.ctl.ticks > 0
+    assert loaded == set()  # while the robot ran
 
 
 def test_heading_free_walks_open_loop():

@@ -12,10 +12,9 @@ FIRMWARE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 
 
 def test_every_parsed_command_has_exactly_one_handler():
-    ctl = controller.Controller(RobotConfig(), None, [].append, lambda: 0)
-    handlers = phone.Phone(ctl, [].append).handlers
-    assert sorted(handlers) == sorted(c[0] for c in bt_cmd.TABLE)
-    assert all(callable(h) for h in handlers.values())
+    names = list(phone.HANDLERS) + list(phone.ON_DEMAND)
+    assert sorted(names) == sorted(c[0] for c in bt_cmd.TABLE)
+    assert all(callable(h) for h in phone.HANDLERS.values())
 
 
 def test_a_refused_request_is_one_err_reply_and_changes_nothing():
