@@ -83,12 +83,18 @@ class Controller(Ticker, Walking, Safety):
             moved |= self.traj.advance()
         if moved:
             pos, units, kin = self.traj.pos, self.units, self.kin
-            for leg in range(4):
-                if moved & (1 << leg):
-                    code = kin.solve(leg, pos[leg][0], pos[leg][1], pos[leg][2], units)
-                    if code:
-                        self._freeze("leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code]))
-                        return
+            rp = self.gait.replay if self.motion is self.gait else None
+            if rp is not None and self._hurry > 1:
+                rp.off()  # several gait steps in one tick: not the recorded ticks
+            if rp is None or not rp.restore(units, moved):
+                for leg in range(4):
+                    if moved & (1 << leg):
+                        code = kin.solve(leg, pos[leg][0], pos[leg][1], pos[leg][2], units)
+                        if code:
+                            self._freeze("leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code]))
+                            return
+                if rp is not None:
+                    rp.store(units, moved)
         # Slow servos while standing up, and while frozen in the middle of it.
         speed = STANDUP_SERVO_SPEED if self.slow else 0
         if self.mode == STANDUP:

@@ -1,5 +1,6 @@
 """Walk geometry and the phase gaits: front/rear foot points, walk validation, dualpod and crawl."""
 from math import cos, sin, pi, sqrt
+from replay import PhaseReplay
 from trajectory import ticks_for
 
 _RAD = pi / 180
@@ -150,6 +151,7 @@ class PhaseGait:
         self.closing = ()
         self.close_index = 0
         self.segments = len(self.phases)  # maneuver changes take effect per phase
+        self.replay = PhaseReplay()  # the servo values of each phase, for its repeats
 
     def segment_due(self):
         """True when this tick's update() begins a phase (reading the maneuver)."""
@@ -173,11 +175,13 @@ class PhaseGait:
         self.lift = lift
         self.speed = speed
         self._plan = {}
+        self.replay.clear()
 
     def set_speed(self, speed):
         """New foot speed from the next phase on."""
         self.speed = speed
         self._plan = {}
+        self.replay.clear()
 
     def set_cycles(self, cycles):
         """End after `cycles` more cycles from now (0: walk until stopped)."""
@@ -206,13 +210,14 @@ class PhaseGait:
         if plan is None:
             self._begin(row)
             self._plan[phase] = [traj.snapshot(leg) for leg in range(len(row))]
-            return
-        for leg in range(len(row)):
-            move = row[leg]
-            if move is not HOLD:
-                traj.resume(leg, plan[leg])
-                self.where[leg] = move[0]
-                self.lifted[leg] = move[1] == LIFT
+        else:
+            for leg in range(len(row)):
+                move = row[leg]
+                if move is not HOLD:
+                    traj.resume(leg, plan[leg])
+                    self.where[leg] = move[0]
+                    self.lifted[leg] = move[1] == LIFT
+        self.replay.begin(phase, max(traj.left), plan is not None)
 
     def _begin(self, table_row):
         traj = self.traj
@@ -247,6 +252,7 @@ class PhaseGait:
                 self.active = False
                 return False
             self._begin(self.closing[self.close_index])
+            self.replay.off()
             self.close_index += 1
             return True
         if self.phase == len(self.phases) - 1:

@@ -34,6 +34,7 @@ class Trot(TrotClock):
     # exactly "arrive by the next tick" trail their goals by ~3 deg and the trot loses 30 % of
     # its stride; with 0 (full speed) it covers its 4 steps per cycle.
     feed_forward = False
+    replay = None  # no phase repeats exactly: the ramp and the swings are planned per cycle
 
     def __init__(self, traj, home):
         TrotClock.__init__(self, home)

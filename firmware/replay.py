@@ -1,0 +1,72 @@
+"""Servo values of a repeated gait phase, recorded the first time and replayed after: no IK floats."""
+from array import array
+
+# A walk's phase repeats exactly: the gait resumes its recorded foot moves from the same start
+# points (gait.PhaseGait._begin_cyclic), so every tick's foot points, and so the IK's servo
+# values, are the ones of the phase's first run. Solving them again would cost about 14 heap
+# floats per moving leg per tick on the board.
+
+
+class PhaseReplay:
+    """Per phase of one maneuver: the 12 servo values and the moving-leg mask of every tick."""
+
+    def __init__(self):
+        self.clear()
+
+    def clear(self):
+        """Forget every record (a new maneuver or speed: other foot moves)."""
+        self._recs = {}
+        self.off()
+
+    def off(self):
+        """No recording or replay for the phase under way (closing steps, quick stops)."""
+        self.units = None
+        self.masks = None
+        self.at = 0
+        self.play = False
+        self._rec = None
+
+    def begin(self, phase, ticks, repeat):
+        """A phase of `ticks` ticks starts; repeat: its foot moves are the recorded ones."""
+        rec = self._recs.get(phase)
+        if rec is None or len(rec[1]) != ticks:
+            rec = [array("H", range(12 * ticks)), bytearray(ticks), 0]
+            self._recs[phase] = rec
+            repeat = False
+        self.units, self.masks = rec[0], rec[1]
+        self.at = 0
+        self.play = repeat and rec[2] == ticks
+        if not self.play:
+            rec[2] = 0  # ticks recorded in order from the phase's start
+        self._rec = rec
+
+    def restore(self, units, moved):
+        """This tick's servo values into units -> True, or False when they must be solved."""
+        if not self.play:
+            return False
+        at = self.at
+        if at >= len(self.masks) or self.masks[at] != moved:
+            self.off()  # not the recorded run after all: solve from here on
+            return False
+        src, base = self.units, at * 12
+        for i in range(12):
+            if moved & (1 << (i // 3)):
+                units[i] = src[base + i]
+        self.at = at + 1
+        return True
+
+    def store(self, units, moved):
+        """The servo values just solved for this tick, recorded for the phase's next runs."""
+        rec = self.units
+        if rec is None:
+            return
+        at = self.at
+        if at >= len(self.masks) or self._rec[2] != at:
+            self.off()
+            return
+        base = at * 12
+        for i in range(12):
+            rec[base + i] = units[i]
+        self.masks[at] = moved
+        self._rec[2] = at + 1
+        self.at = at + 1
