@@ -30,7 +30,8 @@ class PhaseReplay:
         """A phase of `ticks` ticks starts; repeat: its foot moves are the recorded ones."""
         rec = self._recs.get(phase)
         if rec is None or len(rec[1]) != ticks:
-            rec = [array("H", range(12 * ticks)), bytearray(ticks), 0]
+            # servo values, moving-leg masks, ticks recorded, and (begin_from) the start
+            rec = [array("H", range(12 * ticks)), bytearray(ticks), 0, None]
             self._recs[phase] = rec
             repeat = False
         self.units, self.masks = rec[0], rec[1]
@@ -39,6 +40,26 @@ class PhaseReplay:
         if not self.play:
             rec[2] = 0  # ticks recorded in order from the phase's start
         self._rec = rec
+
+    def begin_from(self, key, ticks, pos, state):
+        """A segment of `ticks` ticks starts from the feet at pos (traj.pos) with the gait in
+        `state` (a list): replayed when both are the ones its record started from."""
+        rec = self._recs.get(key)
+        n = len(state)
+        same = rec is not None and rec[3] is not None and len(rec[3]) == 12 + n
+        if same:
+            start = rec[3]
+            for i in range(12 + n):
+                if (pos[i // 3][i % 3] if i < 12 else state[i - 12]) != start[i]:
+                    same = False
+                    break
+        self.begin(key, ticks, same)
+        if not self.play:
+            start = self._rec[3]
+            if start is None or len(start) != 12 + n:
+                start = self._rec[3] = [0] * (12 + n)
+            for i in range(12 + n):  # in place: a cycle start allocates nothing
+                start[i] = pos[i // 3][i % 3] if i < 12 else state[i - 12]
 
     def restore(self, units, moved):
         """This tick's servo values into units -> True, or False when they must be solved."""

@@ -34,7 +34,6 @@ class Trot(TrotClock):
     # exactly "arrive by the next tick" trail their goals by ~3 deg and the trot loses 30 % of
     # its stride; with 0 (full speed) it covers its 4 steps per cycle.
     feed_forward = False
-    replay = None  # no phase repeats exactly: the ramp and the swings are planned per cycle
 
     def __init__(self, traj, home):
         TrotClock.__init__(self, home)
@@ -102,6 +101,8 @@ class Trot(TrotClock):
         self._inv_U = 1 / self._U
         self._tick = self._t = self._cycle_T = self._c = 0
         self._a = 0.0
+        self._settled = 0
+        self.replay.clear()
         self._stop_T = -1
         self.cycles = cycles
         self.cycles_done = 0
@@ -127,6 +128,7 @@ class Trot(TrotClock):
         if changed:
             self._c = c
             self._a = c / self._R
+        self._replay(c, changed)
         if (self.stopping and c == 0 and not changed and self._u[0] == 0 and self._u[1] == 0
                 and not self._swinging[0] and not self._swinging[1]):
             self.active = False
@@ -272,7 +274,10 @@ class Trot(TrotClock):
         if (tm[0] != self.speed or tm[1] != self.lift or tm[2] != self.duty
                 or tm[3] != self.traj.period):
             self._pending = True
+        self._settled += 1
         if self._pending:
+            self._settled = 0
+            self.replay.clear()
             self._install()
             old = self._U
             self._retime()

@@ -1,6 +1,7 @@
-"""The trot's clock: stance/swing/cycle ticks, cycles and segments, the amplitude ramp, the planned stop, swing tables."""
+"""The trot's clock: stance/swing/cycle ticks, cycles and segments, the amplitude ramp, the planned stop, swing tables, the cycles that replay."""
 from math import cos, sin, pi
 from compat import const
+from replay import PhaseReplay
 
 DUTY = 0.5                # fraction of the cycle a foot is down (0.5: a cycle covers 4 steps,
                           # like dualpod; above 0.5 all four feet are down at moments)
@@ -43,6 +44,9 @@ class TrotClock:
         self._timed = (0.0, 0.0, 0.0, 0.0)  # speed, lift, duty, period of the timing
         self._ease = [1.0]
         self._zt = [[h[2]] for h in home]  # per leg: foot height at each swing tick
+        self.replay = PhaseReplay()  # a steady cycle's servo values, for the cycles that repeat it
+        self._start = [0] * 8  # the pair state a cycle starts from (see _replay)
+        self._settled = 0  # cycle starts since the maneuver in force was installed
 
     def set_speed(self, speed):
         """New stance foot speed, timed at the next cycle start."""
@@ -131,3 +135,18 @@ class TrotClock:
                 zt = [hz + k * b for b in raw]
                 zt[-1] = hz
                 self._zt[i] = zt
+
+    def _replay(self, c, changed):
+        """A continuous walk's full-stride cycle moves the feet as the last one did when it starts
+        from the same feet and pair state, two cycles after its maneuver came in (every foot's
+        line, stance step and swing are the maneuver's then): its servo values are replayed."""
+        sw = self._swinging
+        if (c != self._R or changed or self.cycles or self.stopping or self._pending
+                or self._settled < 2):
+            self.replay.off()
+        elif self._t == 0 and not sw[0] and not sw[1]:
+            s, u, r, f, e = self._start, self._u, self._resting, self._final, self._exact
+            s[0], s[1], s[2] = u[0], u[1], r[0]  # in place: at most 3 targets build no tuple
+            s[3], s[4], s[5] = r[1], f[0], f[1]
+            s[6], s[7] = e[0], e[1]
+            self.replay.begin_from(0, self._n_c, self.traj.pos, s)

@@ -47,10 +47,11 @@ _walk = st.tuples(_num, _num, st.floats(-12, 12).map(lambda v: round(v, 1)),
                   st.sampled_from([2, 3]), st.sampled_from([15, 30, 47]), st.sampled_from([0, 2, 5]))
 _line = st.one_of(
     _walk.map(lambda w: "walk %s %s %s %d %d %d" % w),
-    st.sampled_from(["stop", "speed 20", "speed 41", "gait crawl", "gait dualpod", "stand", "estop"]))
+    st.sampled_from(["stop", "speed 20", "speed 41", "gait crawl", "gait dualpod", "gait trot", "gait trot",
+                     "stand", "estop"]))
 
 
-@settings(max_examples=25)
+@settings(max_examples=40)
 @given(st.lists(st.tuples(st.integers(3000, 14000), _line), min_size=1, max_size=6),
        st.sampled_from([None, 3.0]))
 def test_replayed_sessions_send_the_solved_frames(script, imu_rate):
@@ -105,3 +106,25 @@ def test_an_unfinished_recording_is_not_replayed():
     rp.store([5] * 12, 1)  # a freeze ended the phase after one of its three ticks
     rp.begin(1, 3, True)
     assert not rp.play
+
+
+def test_a_trot_replays_its_steady_cycles_and_sends_the_solved_frames(monkeypatch):
+    script = [(2800, "gait trot"), (2900, "walk 2.5 0 4 3 30"), (7000, "speed 20"),
+              (10000, "walk 2 1 0 3 30"), (13000, "stop")]
+    for rate in (None, 3.0):
+        on, on_replies, ctl = _session(script, True, rate)
+        off, off_replies, _ = _session(script, False, rate)
+        assert on == off and on_replies == off_replies
+        assert on_replies[1:3] == ["ok gait trot", "ok walk x=2.5 y=0 w=4 z=3 speed=30 cycles=continuous"]
+    calls = []
+    solve = ik.LegKinematics.solve
+    monkeypatch.setattr(ik.LegKinematics, "solve", lambda self, *a: calls.append(1) or solve(self, *a))
+    ctl, phone, clock, uart, replies = scenario.make()
+    scenario.advance(ctl, phone, clock, 2.7)
+    phone.timeout_ms = 0
+    phone.command("gait", ("trot",))
+    phone.feed(b"walk 2.5 0 4 3 30\r\n", clock.ms)
+    scenario.advance(ctl, phone, clock, 2.0)  # the ramp and two cycles to settle
+    n = len(calls)
+    scenario.advance(ctl, phone, clock, 2.0)
+    assert ctl.gait.name == "trot" and ctl.mode == "walk" and len(calls) == n
