@@ -3,14 +3,14 @@ import json
 import os
 
 import ik
-from robot_config import RobotConfig, N_SERVOS, LEG_NAMES
+from robot_config import RobotConfig, N_SERVOS, LEG_NAMES, POSITION_MAX, SERVO_RATES
 
 DEFAULT_PATH = "calib.json"  # relative: the board runs main.py in /flash
 FORMAT_VERSION = 1
 MAX_FILE_BYTES = 2048  # a valid file is about 400 bytes; anything bigger is not ours
 # The fields of the "calib" object, in file order: (name, list length, required). A new field
 # is appended here with required False (a scalar has length 0), so older files stay valid;
-# RobotConfig.calibration() and apply_calibration() carry its value.
+# calibration() and apply_calibration() carry its value.
 FIELDS = (("centres", N_SERVOS, True), ("directions", N_SERVOS, True),
           ("limits_min", N_SERVOS, True), ("limits_max", N_SERVOS, True),
           ("servo_baud", 0, False))  # the servo bus rate, tried first at the next boot
@@ -23,7 +23,7 @@ MISSING = "missing"  # no file: cfg untouched (built-in defaults at boot)
 CORRUPT = "corrupt"  # unreadable, not our JSON, wrong structure or checksum mismatch
 PARTIAL = "partial"  # truncated (power cut while writing)
 BAD_VERSION = "bad version"  # written by another firmware's format
-OUT_OF_RANGE = "out of range"  # checksum fine but RobotConfig.apply_calibration refused it
+OUT_OF_RANGE = "out of range"  # checksum fine but apply_calibration() refused it
 
 # File layout (ASCII, one line, keys in this order, newline at the end):
 #   {"format": 1, "crc32": 1234567890, "calib": {"centres": [..12..], "directions": [...],
@@ -143,12 +143,53 @@ def _parse(path):
         return CORRUPT, "%s: checksum mismatch" % path, None
     probe = RobotConfig()  # range check without touching the caller's cfg
     try:
-        why = probe.apply_calibration(calib)
+        why = apply_calibration(probe, calib)
     except Exception as e:  # noqa: BLE001
         why = repr(e)
     if why:
         return OUT_OF_RANGE, "%s: %s" % (path, why), None
     return SAVED, "calibration loaded from %s" % path, calib
+
+
+def calibration(cfg):
+    """cfg's per-servo calibration and servo bus rate as plain data (for storage)."""
+    return {"centres": list(cfg.centres), "directions": list(cfg.directions),
+            "limits_min": list(cfg.limits_min), "limits_max": list(cfg.limits_max),
+            "servo_baud": cfg.servo_baud}
+
+
+
+def apply_calibration(cfg, data):
+    """Take centres/directions/limits from a dict into cfg; returns None or an error string.
+
+    Everything is checked before anything changes, so a bad dict changes nothing."""
+    new = {}
+    for key in ("centres", "directions", "limits_min", "limits_max"):
+        vals = data.get(key, getattr(cfg, key))
+        if not isinstance(vals, (list, tuple)) or len(vals) != N_SERVOS:
+            return "%s must list %d values" % (key, N_SERVOS)
+        for v in vals:
+            if not isinstance(v, int) or isinstance(v, bool):
+                return "%s must be whole numbers" % key
+        new[key] = list(vals)
+    bps = data.get("servo_baud", cfg.servo_baud)
+    if bps not in SERVO_RATES or isinstance(bps, bool):
+        return "servo_baud must be %s" % " or ".join([str(b) for b in SERVO_RATES])
+    for n in range(N_SERVOS):
+        sid = cfg.servo_ids[n]
+        lo, hi, c = new["limits_min"][n], new["limits_max"][n], new["centres"][n]
+        if new["directions"][n] not in (1, -1):
+            return "servo %d: direction must be 1 or -1" % sid
+        if not 0 <= lo < hi <= POSITION_MAX:
+            return "servo %d: limits must satisfy 0 <= min < max <= 1023" % sid
+        if not lo <= c <= hi:
+            return "servo %d: centre %d outside its limits %d..%d" % (sid, c, lo, hi)
+    for key in new:
+        setattr(cfg, key, new[key])
+    # The rate a file holds is where to look for the servos at boot; the live rate
+    # (servo_baud) changes only when the bus really switched (main.py, `baud`).
+    cfg.saved_baud = bps
+    return None
 
 
 def stance_problem(cfg):
@@ -165,13 +206,13 @@ def stance_problem(cfg):
 
 def _apply(cfg, calib, message):
     """Put calib into cfg, or leave cfg as it was when its values or the stance fail."""
-    before = cfg.calibration()
+    before = calibration(cfg)
     try:
-        why = cfg.apply_calibration(calib) or stance_problem(cfg)
+        why = apply_calibration(cfg, calib) or stance_problem(cfg)
     except Exception as e:  # noqa: BLE001
         why = repr(e)
     if why:
-        cfg.apply_calibration(before)
+        apply_calibration(cfg, before)
         return OUT_OF_RANGE, "%s (not applied: %s)" % (message, why)
     return SAVED, message
 
@@ -211,7 +252,7 @@ def save(cfg, path=DEFAULT_PATH):
     A failed save leaves path as it was and no path.tmp behind (unless that is not a file)."""
     tmp = path + ".tmp"
     try:
-        calib = cfg.calibration()
+        calib = calibration(cfg)
         why = _check_calib(calib)
         if why:
             return "not saved: %s" % why
@@ -254,6 +295,6 @@ def factory(cfg):
 
     The file is not touched: call save(cfg, path) afterwards to make it stick across reboots."""
     try:
-        return cfg.apply_calibration(RobotConfig().calibration())
+        return apply_calibration(cfg, calibration(RobotConfig()))
     except Exception as e:  # noqa: BLE001
         return "factory reset failed: %r" % e

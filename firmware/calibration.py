@@ -84,14 +84,14 @@ class Calibration:
                                   "is the leg in the calibration pose? nothing changed" % (
                                       sid, value, value - cfg.centres[n], cfg.centres[n], CAPTURE_TOLERANCE))
             read.append(value)
-        before = cfg.calibration()
-        new = cfg.calibration()
+        before = calib_store.calibration(cfg)
+        new = calib_store.calibration(cfg)
         for n in range(N_SERVOS):
             d = read[n] - cfg.centres[n]  # the joint range moves with the centre
             new["centres"][n] = read[n]
             new["limits_min"][n] = max(0, cfg.limits_min[n] + d)
             new["limits_max"][n] = min(rx28.POSITION_MAX, cfg.limits_max[n] + d)
-        problem = cfg.apply_calibration(new)
+        problem = calib_store.apply_calibration(cfg, new)
         if problem:
             return bt_cmd.err("capture: " + problem + "; nothing changed")
         self.ctl.recalibrated(before, torque_on=True)
@@ -111,12 +111,12 @@ class Calibration:
         if bad:
             return bad
         n = self._servo(sid)
-        before = self.cfg.calibration()
-        new = self.cfg.calibration()
+        before = calib_store.calibration(self.cfg)
+        new = calib_store.calibration(self.cfg)
         new[key][n] = value
         if also:
             new[also[0]][n] = also[1]
-        problem = self.cfg.apply_calibration(new)
+        problem = calib_store.apply_calibration(self.cfg, new)
         if problem:
             return bt_cmd.err(problem)
         self.ctl.recalibrated(before)
@@ -131,7 +131,7 @@ class Calibration:
         bad = self._still()
         if bad:
             return bad
-        before = self.cfg.calibration()
+        before = calib_store.calibration(self.cfg)
         status, message = calib_store.load(self.cfg, self.path)
         if status != "saved":
             return bt_cmd.err("revert: %s (nothing changed)" % message)
@@ -142,7 +142,7 @@ class Calibration:
         bad = self._still()
         if bad:
             return bad
-        before = self.cfg.calibration()
+        before = calib_store.calibration(self.cfg)
         problem = calib_store.factory(self.cfg)
         if problem:
             return bt_cmd.err(problem)

@@ -1,4 +1,4 @@
-"""Robot configuration: leg geometry, servo map, calibration and limits, with validated overrides."""
+"""Robot configuration: leg geometry, servo map, calibration and limits (calib_store checks and applies overrides)."""
 
 # Body frame everywhere: x forward, y left, z up, origin at the body centre; cm and degrees.
 # Legs are numbered as in the thesis: 0 right front, 1 left front, 2 left rear, 3 right rear.
@@ -76,41 +76,3 @@ class RobotConfig:
             if self.servo_ids[n] == servo_id:
                 return n
         return -1
-
-    def calibration(self):
-        """The per-servo calibration and the servo bus rate as plain data (for storage)."""
-        return {"centres": list(self.centres), "directions": list(self.directions),
-                "limits_min": list(self.limits_min), "limits_max": list(self.limits_max),
-                "servo_baud": self.servo_baud}
-
-    def apply_calibration(self, data):
-        """Take centres/directions/limits from a dict; returns None or an error string.
-
-        Everything is checked before anything changes, so a bad dict changes nothing."""
-        new = {}
-        for key in ("centres", "directions", "limits_min", "limits_max"):
-            vals = data.get(key, getattr(self, key))
-            if not isinstance(vals, (list, tuple)) or len(vals) != N_SERVOS:
-                return "%s must list %d values" % (key, N_SERVOS)
-            for v in vals:
-                if not isinstance(v, int) or isinstance(v, bool):
-                    return "%s must be whole numbers" % key
-            new[key] = list(vals)
-        bps = data.get("servo_baud", self.servo_baud)
-        if bps not in SERVO_RATES or isinstance(bps, bool):
-            return "servo_baud must be %s" % " or ".join([str(b) for b in SERVO_RATES])
-        for n in range(N_SERVOS):
-            sid = self.servo_ids[n]
-            lo, hi, c = new["limits_min"][n], new["limits_max"][n], new["centres"][n]
-            if new["directions"][n] not in (1, -1):
-                return "servo %d: direction must be 1 or -1" % sid
-            if not 0 <= lo < hi <= POSITION_MAX:
-                return "servo %d: limits must satisfy 0 <= min < max <= 1023" % sid
-            if not lo <= c <= hi:
-                return "servo %d: centre %d outside its limits %d..%d" % (sid, c, lo, hi)
-        for key in new:
-            setattr(self, key, new[key])
-        # The rate a file holds is where to look for the servos at boot; the live rate
-        # (servo_baud) changes only when the bus really switched (main.py, `baud`).
-        self.saved_baud = bps
-        return None

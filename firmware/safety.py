@@ -120,7 +120,8 @@ class Safety:
         self.kin.refresh()
         bad = self._to_stance()
         if bad:
-            self.cfg.apply_calibration(before)
+            import calib_store  # loaded already: only the calibration commands recalibrate
+            calib_store.apply_calibration(self.cfg, before)
             self.kin.refresh()
             self.solve_all()
             raise Refused("refused: the default stance would be unreachable for leg %d (%s)" % (

@@ -10,17 +10,17 @@ import calib_store as cs
 from robot_config import RobotConfig
 from tools import mpvm
 
-DEFAULTS = RobotConfig().calibration()
+DEFAULTS = cs.calibration(RobotConfig())
 FUZZ = settings(max_examples=300, suppress_health_check=[HealthCheck.function_scoped_fixture])
 
 
 def custom_cfg():
     cfg = RobotConfig()
-    c = cfg.calibration()
+    c = cs.calibration(cfg)
     c["centres"] = [v + 3 for v in c["centres"]]
     c["directions"][4] = -c["directions"][4]
     c["limits_min"] = [v - 1 for v in c["limits_min"]]
-    assert cfg.apply_calibration(c) is None
+    assert cs.apply_calibration(cfg, c) is None
     return cfg
 
 
@@ -53,9 +53,9 @@ def test_round_trip(tmp_path):
     cfg = RobotConfig()
     status, msg = cs.load(cfg, path)
     assert status == "saved", msg
-    assert cfg.calibration() == src.calibration() != DEFAULTS
+    assert cs.calibration(cfg) == cs.calibration(src) != DEFAULTS
     doc = json.loads(open(path).read())
-    assert doc["format"] == cs.FORMAT_VERSION and doc["calib"] == src.calibration()
+    assert doc["format"] == cs.FORMAT_VERSION and doc["calib"] == cs.calibration(src)
     assert doc["calib"]["servo_baud"] == 57600
 
 
@@ -65,7 +65,7 @@ def test_save_replaces_existing_file(tmp_path):
     assert cs.save(custom_cfg(), path) is None
     cfg = RobotConfig()
     assert cs.load(cfg, path)[0] == "saved"
-    assert cfg.calibration() == custom_cfg().calibration()
+    assert cs.calibration(cfg) == cs.calibration(custom_cfg())
 
 
 def test_save_error_is_a_string(tmp_path):
@@ -77,44 +77,44 @@ def test_missing(tmp_path):
     cfg = RobotConfig()
     status, msg = cs.load(cfg, str(tmp_path / "calib.json"))
     assert status == "missing" and "defaults" in msg
-    assert cfg.calibration() == DEFAULTS
+    assert cs.calibration(cfg) == DEFAULTS
 
 
 def test_crash_between_write_and_rename_loses_nothing(tmp_path):
     path = str(tmp_path / "calib.json")
     # what save() leaves if power fails right before os.rename: a complete .tmp, no target
     with open(path + ".tmp", "w") as f:
-        f.write(cs._file_text(custom_cfg().calibration()))
+        f.write(cs._file_text(cs.calibration(custom_cfg())))
     cfg = RobotConfig()
     status, msg = cs.load(cfg, path)
     assert status == "saved" and "recovered" in msg
-    assert cfg.calibration() == custom_cfg().calibration()
+    assert cs.calibration(cfg) == cs.calibration(custom_cfg())
     assert os.path.exists(path) and not os.path.exists(path + ".tmp")
     cfg2 = RobotConfig()
     assert cs.load(cfg2, path) == ("saved", "calibration loaded from %s" % path)
-    assert cfg2.calibration() == custom_cfg().calibration()
+    assert cs.calibration(cfg2) == cs.calibration(custom_cfg())
 
 
 def test_crash_during_temp_write_keeps_old_file(tmp_path):
     path = str(tmp_path / "calib.json")
     assert cs.save(custom_cfg(), path) is None
-    good = cs._file_text(RobotConfig().calibration())
+    good = cs._file_text(cs.calibration(RobotConfig()))
     with open(path + ".tmp", "w") as f:
         f.write(good[:len(good) // 2])  # the next save was cut short
     cfg = RobotConfig()
     assert cs.load(cfg, path)[0] == "saved"
-    assert cfg.calibration() == custom_cfg().calibration()
+    assert cs.calibration(cfg) == cs.calibration(custom_cfg())
 
 
 def test_partial_tmp_without_target_is_ignored(tmp_path):
     path = str(tmp_path / "calib.json")
-    good = cs._file_text(custom_cfg().calibration())
+    good = cs._file_text(cs.calibration(custom_cfg()))
     with open(path + ".tmp", "w") as f:
         f.write(good[:-20])
     cfg = RobotConfig()
     status, msg = cs.load(cfg, path)
     assert status == "missing" and "calib.json.tmp is truncated: ignored" in msg
-    assert cfg.calibration() == DEFAULTS
+    assert cs.calibration(cfg) == DEFAULTS
     assert not os.path.exists(path)
 
 
@@ -123,9 +123,9 @@ def test_every_truncation_is_partial(tmp_path):
     for k in range(len(good) - 1):
         (status, msg), cfg = load_bytes(tmp_path, good[:k])
         assert status == "partial", (k, msg)
-        assert cfg.calibration() == DEFAULTS
+        assert cs.calibration(cfg) == DEFAULTS
     (status, _), cfg = load_bytes(tmp_path, good[:-1])  # only the final newline lost
-    assert status == "saved" and cfg.calibration() == custom_cfg().calibration()
+    assert status == "saved" and cs.calibration(cfg) == cs.calibration(custom_cfg())
 
 
 def test_corrupt_files(tmp_path):
@@ -145,7 +145,7 @@ def test_corrupt_files(tmp_path):
     for data in cases:
         (status, msg), cfg = load_bytes(tmp_path, data)
         assert status in ("corrupt", "partial"), (data[:40], status, msg)
-        assert cfg.calibration() == DEFAULTS
+        assert cs.calibration(cfg) == DEFAULTS
     (status, _), _ = load_bytes(tmp_path, (json.dumps(bad_crc) + "\n").encode())
     assert status == "corrupt"
 
@@ -155,20 +155,20 @@ def test_bad_version(tmp_path):
     for v in (2, 0, "1", None, True):
         (status, msg), cfg = load_bytes(tmp_path, (json.dumps(dict(doc, format=v)) + "\n").encode())
         assert status == "bad version", (v, msg)
-        assert cfg.calibration() == DEFAULTS
+        assert cs.calibration(cfg) == DEFAULTS
 
 
 def test_out_of_range(tmp_path):
     for key, n, value in (("centres", 0, 2000), ("directions", 3, 2), ("limits_min", 5, -1),
                           ("limits_max", 7, 1024), ("limits_min", 1, 900)):
-        calib = RobotConfig().calibration()
+        calib = cs.calibration(RobotConfig())
         calib[key][n] = value
         payload = cs._payload_text(calib)
         text = '{"format": 1, "crc32": %d, "calib": %s}\n' % (cs.crc32(payload), payload)
         (status, msg), cfg = load_bytes(tmp_path, text.encode())
         assert status == "out of range", (key, msg)
         assert "servo" in msg
-        assert cfg.calibration() == DEFAULTS
+        assert cs.calibration(cfg) == DEFAULTS
 
 
 def checksummed(calib):
@@ -178,10 +178,10 @@ def checksummed(calib):
 
 def stance_breaking_calib():
     """Valid values (centre inside its limits) whose limits exclude the standing femur angle."""
-    calib = RobotConfig().calibration()
+    calib = cs.calibration(RobotConfig())
     c = calib["centres"][1]  # right front femur: not at its centre in the default stance
     calib["limits_min"][1], calib["limits_max"][1] = c - 2, c + 2
-    assert RobotConfig().apply_calibration(calib) is None
+    assert cs.apply_calibration(RobotConfig(), calib) is None
     return calib
 
 
@@ -193,7 +193,7 @@ def test_checksummed_file_that_makes_the_stance_unreachable_falls_back(tmp_path)
     status, msg = cs.load(cfg, path)
     assert status == "out of range"
     assert "default stance unreachable for leg 0 (right front)" in msg
-    assert cfg.calibration() == custom_cfg().calibration()  # untouched
+    assert cs.calibration(cfg) == cs.calibration(custom_cfg())  # untouched
     assert cs.stance_problem(cfg) is None
 
 
@@ -242,13 +242,13 @@ def test_a_stray_temp_directory_is_reported_as_what_it_is(tmp_path):
     os.mkdir(path)
     status, msg = cs.load(cfg, path)
     assert status == "corrupt" and msg == "%s is a directory, not a file" % path
-    assert cfg.calibration() == DEFAULTS
+    assert cs.calibration(cfg) == DEFAULTS
 
 
 def test_format_takes_the_optional_servo_baud(tmp_path):
     """servo_baud, appended to FIELDS, is written and checked when present; files written
     before it (without it) stay valid."""
-    calib = RobotConfig().calibration()
+    calib = cs.calibration(RobotConfig())
     text = cs._file_text(calib)
     assert text.endswith(', "limits_max": %s, "servo_baud": 57600}}\n' % cs._value_text(calib["limits_max"]))
     assert cs._check_calib(calib) is None
@@ -269,13 +269,13 @@ def test_failed_load_leaves_modified_cfg_untouched(tmp_path):
     load_bytes(tmp_path, b"garbage")
     path = str(tmp_path / "calib.json")
     assert cs.load(cfg, path)[0] == "partial"
-    assert cfg.calibration() == custom_cfg().calibration()
+    assert cs.calibration(cfg) == cs.calibration(custom_cfg())
 
 
 def test_factory(tmp_path):
     cfg = custom_cfg()
     assert cs.factory(cfg) is None
-    assert cfg.calibration() == DEFAULTS
+    assert cs.calibration(cfg) == DEFAULTS
 
 
 @FUZZ
@@ -284,7 +284,7 @@ def test_fuzz_random_bytes(tmp_path, data):
     (status, msg), cfg = load_bytes(tmp_path, data)
     assert status in ("corrupt", "partial", "bad version", "out of range"), (status, msg)
     assert isinstance(msg, str)
-    assert cfg.calibration() == DEFAULTS
+    assert cs.calibration(cfg) == DEFAULTS
 
 
 @FUZZ
@@ -300,10 +300,10 @@ def test_fuzz_flipped_and_truncated(tmp_path, data):
     assert isinstance(msg, str)
     # never applies anything but exactly what was saved
     if status == "saved":
-        assert cfg.calibration() == custom_cfg().calibration()
+        assert cs.calibration(cfg) == cs.calibration(custom_cfg())
     else:
         assert status in ("corrupt", "partial", "bad version", "out of range"), status
-        assert cfg.calibration() == DEFAULTS
+        assert cs.calibration(cfg) == DEFAULTS
 
 
 @FUZZ
@@ -314,14 +314,14 @@ def test_fuzz_tmp_recovery(tmp_path, data, with_good_tmp):
         if os.path.exists(p):
             os.remove(p)
     with open(path + ".tmp", "wb") as f:
-        f.write(cs._file_text(custom_cfg().calibration()).encode() if with_good_tmp else data)
+        f.write(cs._file_text(cs.calibration(custom_cfg())).encode() if with_good_tmp else data)
     cfg = RobotConfig()
     status, msg = cs.load(cfg, path)
     if with_good_tmp:
-        assert status == "saved" and cfg.calibration() == custom_cfg().calibration()
+        assert status == "saved" and cs.calibration(cfg) == cs.calibration(custom_cfg())
     else:
         assert status == "missing", msg
-        assert cfg.calibration() == DEFAULTS
+        assert cs.calibration(cfg) == DEFAULTS
 
 
 def test_under_micropython():
@@ -352,7 +352,7 @@ def test_under_micropython():
     assert res["load"] == "saved" and res["c0"] == default0 + 3
     cfg = RobotConfig()
     cfg.centres[0] += 3
-    assert res["crc_ok"] == zlib.crc32(cs._payload_text(cfg.calibration()).encode())
+    assert res["crc_ok"] == zlib.crc32(cs._payload_text(cs.calibration(cfg)).encode())
     assert res["partial"] == "partial" and res["binary"] == "corrupt"
     assert res["recover"] == "saved" and res["c3"] == default0 + 3
     assert res["files"] == ["tmp_calib.json"]
@@ -376,21 +376,21 @@ def test_servo_baud_is_saved_and_loaded_as_the_rate_to_try_first(tmp_path):
 
 
 def test_a_file_without_servo_baud_still_loads_and_boot_looks_at_the_current_rate(tmp_path):
-    calib = custom_cfg().calibration()
+    calib = cs.calibration(custom_cfg())
     del calib["servo_baud"]
     (status, _), cfg = load_bytes(tmp_path, _file_with(calib))
     assert status == "saved" and cfg.saved_baud == cfg.servo_baud == 57600
-    assert cfg.calibration() == custom_cfg().calibration()
+    assert cs.calibration(cfg) == cs.calibration(custom_cfg())
 
 
 @pytest.mark.parametrize("bps,status", [(9600, "out of range"), (115200, "out of range"),
                                         (-1, "out of range"), ("57600", "corrupt"),
                                         (True, "corrupt"), (57600.0, "corrupt")])
 def test_a_servo_baud_we_cannot_run_is_refused_and_changes_nothing(tmp_path, bps, status):
-    text = cs._payload_text(custom_cfg().calibration())
+    text = cs._payload_text(cs.calibration(custom_cfg()))
     payload = text[:text.index(', "servo_baud"')] + ', "servo_baud": %s}' % json.dumps(bps)
     data = ('{"format": 1, "crc32": %d, "calib": %s}\n' % (cs.crc32(payload), payload)).encode()
     (got, msg), cfg = load_bytes(tmp_path, data)
     assert got == status and "servo_baud" in msg
-    assert cfg.calibration() == DEFAULTS and cfg.servo_baud == 57600
+    assert cs.calibration(cfg) == DEFAULTS and cfg.servo_baud == 57600
     assert cfg.saved_baud is None

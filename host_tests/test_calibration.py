@@ -71,19 +71,19 @@ def test_teach_then_capture_takes_the_held_pose_as_the_new_centres(tmp_path):
 
 def test_capture_refuses_a_wrong_pose_or_a_silent_servo_and_changes_nothing(tmp_path):
     rig = Rig(tmp_path)
-    before = rig.cfg.calibration()
+    before = calib_store.calibration(rig.cfg)
     rig.say("teach")
     pose = dict(zip(rig.servos.ids, rig.cfg.centres))
     pose[7] += 200
     rig.servos.hold_pose = pose
     reply = rig.say("capture")
     assert reply.startswith("err capture: servo 7 reads") and "nothing changed" in reply
-    assert rig.cfg.calibration() == before
+    assert calib_store.calibration(rig.cfg) == before
     pose[7] -= 200
     del rig.servos.servos[4]
     reply = rig.say("capture")
     assert reply.startswith("err capture: servo 4 did not answer (timeout)")
-    assert rig.cfg.calibration() == before
+    assert calib_store.calibration(rig.cfg) == before
 
 
 def test_jog_and_set_move_one_servo_within_its_limits(tmp_path):
