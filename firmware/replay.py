@@ -5,6 +5,9 @@ from array import array
 # points (gait.PhaseGait._begin_cyclic), so every tick's foot points, and so the IK's servo
 # values, are the ones of the phase's first run. Solving them again would cost about 14 heap
 # floats per moving leg per tick on the board.
+MAX_BYTES = 2048  # heap for the records of one maneuver (25 B a tick): a walk at 30 cm/s needs
+                  # about 400 B at 25 Hz and 1.7 KB at 100 Hz; the phases of slower ones that do
+                  # not fit are solved every time
 
 
 class PhaseReplay:
@@ -16,6 +19,7 @@ class PhaseReplay:
     def clear(self):
         """Forget every record (a new maneuver or speed: other foot moves)."""
         self._recs = {}
+        self._bytes = 0
         self.off()
 
     def off(self):
@@ -30,9 +34,16 @@ class PhaseReplay:
         """A phase of `ticks` ticks starts; repeat: its foot moves are the recorded ones."""
         rec = self._recs.get(phase)
         if rec is None or len(rec[1]) != ticks:
+            if rec is not None:
+                self._bytes -= 25 * len(rec[1])
+                del self._recs[phase]
+            if self._bytes + 25 * ticks > MAX_BYTES:
+                self.off()
+                return
             # servo values, moving-leg masks, ticks recorded, and (begin_from) the start
             rec = [array("H", range(12 * ticks)), bytearray(ticks), 0, None]
             self._recs[phase] = rec
+            self._bytes += 25 * ticks
             repeat = False
         self.units, self.masks = rec[0], rec[1]
         self.at = 0
@@ -54,7 +65,7 @@ class PhaseReplay:
                     same = False
                     break
         self.begin(key, ticks, same)
-        if not self.play:
+        if self.units is not None and not self.play:
             start = self._rec[3]
             if start is None or len(start) != 12 + n:
                 start = self._rec[3] = [0] * (12 + n)

@@ -128,3 +128,28 @@ def test_a_trot_replays_its_steady_cycles_and_sends_the_solved_frames(monkeypatc
     n = len(calls)
     scenario.advance(ctl, phone, clock, 2.0)
     assert ctl.gait.name == "trot" and ctl.mode == "walk" and len(calls) == n
+
+
+def test_records_stay_within_their_heap_budget():
+    rp = replay.PhaseReplay()
+    per_tick = 25
+    fit = replay.MAX_BYTES // per_tick
+    rp.begin(0, fit - 10, False)
+    assert rp.units is not None
+    rp.begin(1, 20, False)  # would pass the budget: this phase is solved every time
+    assert rp.units is None and not rp.restore([0] * 12, 1)
+    rp.store([0] * 12, 1)  # nothing recorded, nothing raised
+    rp.begin(1, 10, False)
+    assert rp.units is not None
+    rp.clear()
+    rp.begin(2, fit, False)
+    assert rp.units is not None
+
+
+def test_a_slow_walk_at_100_hz_keeps_its_records_small():
+    ctl, phone, clock, uart, replies = scenario.make(hz=100)
+    scenario.advance(ctl, phone, clock, 2.7)
+    phone.timeout_ms = 0
+    phone.feed(b"walk 2.5 0 0 3 5\r\n", clock.ms)
+    scenario.advance(ctl, phone, clock, 12.0)
+    assert ctl.mode == "walk" and 0 < ctl.gait.replay._bytes <= replay.MAX_BYTES
