@@ -62,15 +62,21 @@ def test_replayed_sessions_send_the_solved_frames(script, imu_rate):
     assert on_replies == off_replies
 
 
-def test_a_repeating_walk_solves_no_foot_point_after_its_second_cycle(monkeypatch):
-    # The first cycle starts from the stance, the second's first phase from the stride: both
-    # are solved (and recorded); from the third cycle on every phase repeats.
+def _standing_robot_counting_solves(monkeypatch):
+    """A robot standing, deadman off, and the list that grows by one per IK solve."""
     calls = []
     solve = ik.LegKinematics.solve
     monkeypatch.setattr(ik.LegKinematics, "solve", lambda self, *a: calls.append(1) or solve(self, *a))
     ctl, phone, clock, uart, replies = scenario.make()
     scenario.advance(ctl, phone, clock, 2.7)
     phone.timeout_ms = 0
+    return calls, ctl, phone, clock, replies
+
+
+def test_a_repeating_walk_solves_no_foot_point_after_its_second_cycle(monkeypatch):
+    # The first cycle starts from the stance, the second's first phase from the stride: both
+    # are solved (and recorded); from the third cycle on every phase repeats.
+    calls, ctl, phone, clock, replies = _standing_robot_counting_solves(monkeypatch)
     phone.feed(b"walk 2.5 0 0 3 30 6\r\n", clock.ms)
     per_cycle = []
     done = 0
@@ -116,12 +122,7 @@ def test_a_trot_replays_its_steady_cycles_and_sends_the_solved_frames(monkeypatc
         off, off_replies, _ = _session(script, False, rate)
         assert on == off and on_replies == off_replies
         assert on_replies[1:3] == ["ok gait trot", "ok walk x=2.5 y=0 w=4 z=3 speed=30 cycles=continuous"]
-    calls = []
-    solve = ik.LegKinematics.solve
-    monkeypatch.setattr(ik.LegKinematics, "solve", lambda self, *a: calls.append(1) or solve(self, *a))
-    ctl, phone, clock, uart, replies = scenario.make()
-    scenario.advance(ctl, phone, clock, 2.7)
-    phone.timeout_ms = 0
+    calls, ctl, phone, clock, replies = _standing_robot_counting_solves(monkeypatch)
     phone.command("gait", ("trot",))
     phone.feed(b"walk 2.5 0 4 3 30\r\n", clock.ms)
     scenario.advance(ctl, phone, clock, 2.0)  # the ramp and two cycles to settle
