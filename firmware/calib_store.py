@@ -158,7 +158,6 @@ def calibration(cfg):
             "servo_baud": cfg.servo_baud}
 
 
-
 def apply_calibration(cfg, data):
     """Take centres/directions/limits from a dict into cfg; returns None or an error string.
 
