@@ -144,7 +144,9 @@ class TrotClock:
         if (c != self._R or changed or self.cycles or self.stopping or self._pending
                 or self._settled < 2):
             self.replay.off()
-        elif self._t == 0 and not sw[0] and not sw[1]:
+        elif self._t == 0 and (sw[0] or sw[1]):
+            self.replay.off()  # a swing planned in the last cycle would go on: not a fresh start
+        elif self._t == 0:
             s, u, r, f, e = self._start, self._u, self._resting, self._final, self._exact
             s[0], s[1], s[2] = u[0], u[1], r[0]  # in place: at most 3 targets build no tuple
             s[3], s[4], s[5] = r[1], f[0], f[1]
