@@ -10,8 +10,8 @@ methods that allocate nothing), so every byte counted is the firmware's. The VM 
 the board: object and bytecode sizes match it byte for byte. Its collector frees only between
 top-level chunks, so a run is stopped at each point, collected from a fresh chunk, and measured.
 Frozen (bytecode and its strings in flash) is modelled: the .mpy figure minus each imported
-module's code that stays in the heap (what loading its .mpy allocates, less what importing it
-leaves as garbage; an upper bound on the frozen heap by the modules' import-time garbage)."""
+module's code that stays in the heap (what loading its .mpy allocates, less what loading its
+module-level code alone allocates: that code is garbage once imported)."""
 import ast
 import glob
 import json
@@ -110,15 +110,25 @@ def modules():
     return order
 
 
-def compile_mpy(names, board_src, probe=False):
+def _top_level_only(src):
+    """src with each top-level def and class replaced by `name = None`: its module-level code."""
+    tree = ast.parse(src)
+    tree.body = [ast.parse("%s = None" % n.name).body[0]
+                 if isinstance(n, (ast.FunctionDef, ast.ClassDef)) else n for n in tree.body]
+    return ast.unparse(tree)
+
+
+def compile_mpy(names, board_src, probe=None):
     """{vm path: .mpy bytes} as tools/flash.py builds them (mpy-cross MPY_FLAGS -s NAME; bytecode only).
 
-    probe: each module starts with `raise SystemExit`, so importing it loads its code and runs
-    nothing."""
+    probe "all": each module starts with `raise SystemExit`, so importing it loads its code and
+    runs nothing; probe "top": the same with only the module-level code (no def, no class)."""
     out = {}
     with tempfile.TemporaryDirectory() as tmp:
         for n in names:
             src = board_src if n == "board" else open(os.path.join(FIRMWARE, n + ".py")).read()
+            if probe == "top":
+                src = _top_level_only(src)
             if probe:
                 src = "raise SystemExit\n" + src
             path = os.path.join(tmp, n + ".py")
@@ -194,21 +204,29 @@ def kept_points(kind, points):
     return [(r[2 * k], [names[i] for i in range(len(names)) if r[2 * k + 1] >> i & 1]) for k in range(len(points))]
 
 
-def code_heap():
-    """{module: heap bytes its .mpy code keeps after import}: load minus import-time garbage."""
-    names = modules()
-    probe = compile_mpy(names, board_source({}), probe=True)
+def _load(names, probe):
+    """Heap each module's probe allocates when it is loaded (nothing of it runs)."""
     chunks = [_setup_chunk([]), "ramboard.base()"]
     chunks += ["ramboard.imported(%r, %d)" % (n, i) for i, n in enumerate(names)]
     chunks.append("import json\nprint(json.dumps({'r': list(ramboard.R)}))")
-    load = _last_json(_run(chunks, {}, probe))["r"]
+    return _last_json(_run(chunks, {}, compile_mpy(names, board_source({}), probe)))["r"]
+
+
+def code_heap():
+    """{module: heap bytes its .mpy code keeps after import}, {module: heap its import keeps}.
+
+    The code kept is what loading the module's .mpy allocates less what loading its module-level
+    code alone does (that code, the loader's buffers and the module object are garbage or data
+    after the import); what the import keeps besides is data, which a frozen build keeps too."""
+    names = modules()
+    load = [a - b for a, b in zip(_load(names, "all"), _load(names, "top"))]
     real = compile_mpy(names, board_source({}))
     chunks = [_setup_chunk([]), "ramboard.base()\nramboard.delta(63)"]
     for i, n in enumerate(names):
         chunks += ["ramboard.imported(%r, %d)\ngc.collect()" % (n, i), "ramboard.delta(%d)" % (32 + i)]
     chunks.append("import json\nprint(json.dumps({'r': list(ramboard.R)}))")
     r = _last_json(_run(chunks, {}, real))["r"]
-    return {n: load[i] - (r[i] - r[32 + i]) for i, n in enumerate(names)}, {n: r[32 + i] for i, n in enumerate(names)}
+    return {n: load[i] for i, n in enumerate(names)}, {n: r[32 + i] for i, n in enumerate(names)}
 
 
 def garbage(hz, overrides):
