@@ -14,7 +14,8 @@ controller uses nothing else of it:
                                            maneuver takes effect (the heading hold corrects there)
   name, feed_forward, speed, lift, cycles_done, stopping, lifted[i], cycle_distance (body
   travel per cycle in steps), segments (per cycle)   read-only state
-  replay                                   a replay.PhaseReplay of its repeated phases, or None
+  replay                                   its replay.PhaseReplay: the controller records the servo
+                                           values of its repeated phases there and replays them
 """
 from compat import unload
 
