@@ -203,7 +203,7 @@ class PhaseGait:
         traj, plan = self.traj, self._plan.get(phase)
         if plan is not None:
             for leg in range(len(plan)):
-                if traj.pos[leg] != plan[leg][0]:
+                if not traj.starts_at(leg, plan[leg]):
                     plan = None
                     break
         row = self.phases[phase]

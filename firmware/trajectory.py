@@ -70,16 +70,21 @@ class FootTrajectories:
         self.left[i] = 1
 
     def snapshot(self, i):
-        """Foot i's move as plain data: (start, target, step, ticks left)."""
-        return (list(self.pos[i]), list(self.target[i]), list(self.step[i]), self.left[i])
+        """Foot i's move as one flat tuple: start x y z, target x y z, step x y z, ticks left."""
+        p, t, st = self.pos[i], self.target[i], self.step[i]
+        return (p[0], p[1], p[2], t[0], t[1], t[2], st[0], st[1], st[2], self.left[i])
+
+    def starts_at(self, i, move):
+        """True when foot i stands where the move recorded by snapshot() started."""
+        p = self.pos[i]
+        return p[0] == move[0] and p[1] == move[1] and p[2] == move[2]
 
     def resume(self, i, move):
         """Start a move recorded by snapshot() again, without recomputing it."""
-        _, t, st = move[0], move[1], move[2]
         tt, ss = self.target[i], self.step[i]
-        tt[0], tt[1], tt[2] = t[0], t[1], t[2]
-        ss[0], ss[1], ss[2] = st[0], st[1], st[2]
-        self.left[i] = move[3]
+        tt[0], tt[1], tt[2] = move[3], move[4], move[5]
+        ss[0], ss[1], ss[2] = move[6], move[7], move[8]
+        self.left[i] = move[9]
 
     def stop(self):
         """Freeze every foot where it is now."""
