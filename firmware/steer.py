@@ -13,6 +13,7 @@ from modes import IDLE, RELAXED
 BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
 KP = 0.8          # share of the heading error the correction turns away over one cycle
 KI = 0.05         # integral gain per segment (servo zero errors make a steady turn)
+KD = 1.0          # cycles ahead the error is predicted from its rate (damps the hold)
 QUANT = 0.25      # deg per step: the correction's resolution (a coxa servo unit is 0.29 deg)
 TURN_W = 8.0      # deg per step at most while turning in place (the L/R keys' turn)
 TRIM_DEG = 0.25   # a turn ends within this (gyro), else one more short turn ...
@@ -43,7 +44,8 @@ class Steer:
         self.c = 0.0          # the correction the gait walks with (deg per step)
         self._cq = 0          # the same in QUANT steps
         self._i = 0           # integral term, centidegrees x _GAIN
-        self._kp = self._ki = self._bnd = 0
+        self._kp = self._ki = self._kd = self._bnd = 0
+        self._ep = self._seen = 0  # the last segment's mean error, segments seen
         self._half = 0        # half a segment's nominal turn (units)
         self._cdu = max(1, self.hd.full // 36000)  # heading units per centidegree
         self._acc = self._n = 0                     # this segment's error sum and ticks
@@ -53,7 +55,7 @@ class Steer:
         self._segs = 1
         self._x = self._y = self._w = 0.0
         self._d2 = 0.0        # gait.spread() of the walk as asked
-        self._v = self._vs = 0.0  # the walk's speed as asked, and as this module set it
+        self._v = self._vs = self._vnext = 0.0  # speed as asked, as set, after a re-aim's segment
         self._key = None      # the walk whose correction bound was measured
         self._first = True
         # Gaits keep the points they were given (the trot until each foot's next stance):
@@ -63,8 +65,7 @@ class Steer:
         self._buf = 0
 
     def engaged(self):
-        hd = self.hd
-        return hd.ok and hd.calibrated
+        return self.hd.ok and self.hd.calibrated
 
     def holding(self):
         return self.hold and self.engaged()
@@ -111,10 +112,10 @@ class Steer:
             self.target = hd.yaw
             self._i = 0
             self._first = True
-            self._acc = self._n = self._k = 0
+            self._acc = self._n = self._k = self._seen = 0
             for k in range(_RING):
                 self._sums[k] = self._ns[k] = 0
-        self.c = 0.0  # the gait has just taken the walk as asked: correct it afresh
+        self.c = self._vnext = 0.0  # the gait has just taken the walk as asked: correct it afresh
         self._cq = 0
         self._v = self._vs = g.speed
         cd = g.cycle_distance
@@ -123,6 +124,7 @@ class Steer:
         self._half = self._step // 2
         self._kp = int(KP * _GAIN / cd)
         self._ki = int(KI * _GAIN / cd)
+        self._kd = int(KD * self._segs * KP * _GAIN / cd)
         self._bnd = int(self.bound * 100)
         self.active = True
 
@@ -153,31 +155,50 @@ class Steer:
         if not n:
             return
         e = tot // n  # centidegrees, the mean over the last cycle
+        d = e - self._ep if self._seen > self._segs else 0  # its change since the last segment
+        self._ep, self._seen = e, min(self._seen + 1, _RING + 1)
         b = self._bnd * _GAIN
         self._i = _clamp(self._i + e * self._ki, b)
-        c = _clamp((e * self._kp + self._i) // _GAIN, self._bnd)
+        c = _clamp((e * self._kp + d * self._kd + self._i) // _GAIN, self._bnd)
         q = self._cq
         if c > q * _Q + _Q * 3 // 4 or c < q * _Q - _Q * 3 // 4:  # past a step, with hysteresis
             self._cq = (c + _Q // 2) // _Q
             self._apply(g, self._w + self._cq * QUANT)
+        elif self._vnext:  # the segment after a re-aim: back to the speed its points need
+            if g.speed == self._vs:
+                self._vs = self._vnext
+                g.set_speed(self._vs)
+            self._vnext = 0.0
 
     def _apply(self, g, w):
         """The gait walks with turn w from its next segment (foot points into a free buffer).
 
         The turn lengthens the feet's lines a little; the feet move that much faster so the
-        phases keep their ticks (a 4.0-tick swing would take 5: the walk 10 % slower)."""
+        phases keep their ticks (a 4.0-tick swing would take 5: the walk 10 % slower). The first
+        segment of a phase gait walks from the old points to the new (longer lines still)."""
         self.c = w - self._w
         self._buf = (self._buf + 1) % 3
         front, rear = self._bufs[self._buf]
         gait.walk_points(self.ctl.home, self._x, self._y, w, front, rear)
         if g.speed != self._vs:
             self._v = g.speed  # `speed` or a key speed changed it meanwhile
-        d2, l2 = gait.spread(front, rear), g.lift * g.lift
-        k = (d2 + l2) / (self._d2 + l2) if self._d2 + l2 > 0 else 1.0  # the swing
-        if self._d2 > 0 and d2 / self._d2 > k:
-            k = d2 / self._d2  # the stance
-        self._vs = self._v * sqrt(k) if k > 1 else self._v
-        g.set_maneuver(front, rear, g.lift, self._vs)
+        l2 = g.lift * g.lift
+        vs = self._speed(gait.spread(front, rear), l2)
+        pts = getattr(g, "points", None)
+        self._vnext = 0.0
+        if pts is not None:  # a phase gait's next segment goes from the old points to these
+            vt = self._speed(max(gait.spread(front, pts[2]), gait.spread(pts[1], rear)), l2)
+            if vt > vs:
+                self._vnext, vs = vs, vt  # ... and the one after at the speed these need
+        self._vs = vs
+        g.set_maneuver(front, rear, g.lift, vs)
+
+    def _speed(self, d2, l2):
+        """The asked speed times a foot line's growth (squared: d2, the lift's l2) over the walk
+        as asked's, the swing's or the stance's, so that the phases keep their ticks."""
+        d0 = self._d2
+        k = max((d2 + l2) / (d0 + l2) if d0 + l2 > 0 else 1.0, d2 / d0 if d0 > 0 else 1.0)
+        return self._v * sqrt(k) if k > 1 else self._v
 
     def remaining(self):
         hd = self.hd
@@ -244,9 +265,9 @@ class Steer:
                 self.ctl.gait.stop()
         if self.active and self._cq and self.ctl.motion is self.ctl.gait:
             self._apply(self.ctl.gait, self._w)  # back to the walk as asked
+            self.ctl.gait.set_speed(self._v)
         self.active = False
-        self.c = 0.0
-        self._cq = 0
+        self.c, self._cq = 0.0, 0
 
     # ---- the IMU's events and the phone's commands ------------------------------------
 

@@ -363,3 +363,33 @@ def test_a_held_key_keeps_the_correction_of_a_held_walk():
     assert st.c == c and r.ctl.gait.speed == speed
     r.phone.feed(b"9", r.clock.ms)  # a new key speed is taken as asked
     assert st.speed_asked() == r.phone.key_speed
+
+
+def _phase_ticks(free, rates):
+    """Ticks each dualpod phase of `walk 2.8 0 0 3 40 6` takes while the body turns at
+    rates[k] deg/s in its k-th 12 ticks (the hold's correction follows both ways)."""
+    r = Robot()
+    r.run(3.5)
+    if free:
+        r.cmd("heading", "free")
+    r.send("walk 2.8 0 0 3 40 6")
+    out, last, n, cs = [], None, 0, set()
+    for k in range(4 * 25):
+        r.run(0.04, rate_dps=rates[min(k // 12, len(rates) - 1)])
+        cs.add(r.ctl.steer.c)
+        if r.ctl.gait.phase != last:
+            out.append(n)
+            last, n = r.ctl.gait.phase, 0
+        n += 1
+    return out, cs
+
+
+def test_a_held_walk_keeps_the_cadence_of_the_walk_as_asked():
+    """A correction moves the feet from the old points to the new ones in its first phase,
+    on lines longer than either set's: the feet speed up for that phase too (a 4.0-tick
+    swing took 5 when the correction went back to 0, and the twin's held walk came up short)."""
+    rates = (10.0, -10.0, 10.0, -10.0)
+    held, cs = _phase_ticks(False, rates)
+    free, _ = _phase_ticks(True, rates)
+    assert 0.0 in cs and min(cs) < 0 < max(cs)  # corrections both ways, and back to none
+    assert held[:len(free)] == free  # (then the held walk trims its heading in place)
