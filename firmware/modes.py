@@ -20,3 +20,8 @@ class Refused(Exception):
 def busy(what, cmd="stop"):
     """The one wording of every busy refusal: "busy: walk; send 'stop' first"."""
     return Refused("busy: %s; send '%s' first" % (what, cmd))
+
+
+def needs_imu(what, why):
+    """The one wording of a refusal for want of the IMU: "turn needs the IMU (I2C errors)"."""
+    return "%s needs the IMU (%s)" % (what, why)

@@ -3,7 +3,7 @@ import bt_cmd
 import bt_reader
 from bt_cmd import ok, err
 from compat import ticks_diff, unload
-from modes import Refused, busy, WALK
+from modes import Refused, busy, needs_imu, WALK
 
 KEY_STEP = 2.5             # cm per drive key step
 KEY_TURN = 8.0             # deg per drive key step
@@ -185,7 +185,7 @@ class Phone:
     def heading(self, a):
         st = self.ctl.steer
         why = st.set_hold(a[0] == "hold") if st is not None else (
-            None if a[0] == "free" else "heading hold needs the IMU (%s)" % self.ctl.no_imu[0])
+            None if a[0] == "free" else needs_imu("heading hold", self.ctl.no_imu[0]))
         if why:
             raise Refused(why)
         return ok("heading hold" if a[0] == "hold" else "heading free (open loop)")

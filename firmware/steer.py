@@ -8,7 +8,7 @@ import gait
 import heading
 from compat import const
 from math import sqrt
-from modes import IDLE, RELAXED
+from modes import IDLE, RELAXED, needs_imu
 
 BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
 KP = 0.8          # share of the heading error the correction turns away over one cycle
@@ -66,6 +66,9 @@ class Steer:
 
     def engaged(self):
         return self.hd.ok and self.hd.calibrated
+
+    def _why_off(self):  # while not engaged()
+        return self.hd.failure or "bias not measured yet"
 
     def holding(self):
         return self.hold and self.engaged()
@@ -207,7 +210,7 @@ class Steer:
     def start_turn(self, deg, speed):
         """`turn DEG`: an error text, or None once the turn started."""
         if not self.engaged():
-            return "turn needs the IMU (%s)" % (self.hd.failure or "bias not measured yet")
+            return needs_imu("turn", self._why_off())
         hd = self.hd
         self.turn = (hd.wrap(hd.yaw + hd.units(deg)), deg, 0)
         self.trims = 0
@@ -292,7 +295,7 @@ class Steer:
             self.drop()
             return None
         if not self.engaged():
-            return "heading hold needs the IMU (%s)" % (self.hd.failure or "bias not measured yet")
+            return needs_imu("heading hold", self._why_off())
         self.hold = True
         return None
 

@@ -3,7 +3,7 @@ import gait
 import gaits
 import ik
 from compat import mem_free
-from modes import IDLE, WALK, POSE, STANDUP, Refused, busy
+from modes import IDLE, WALK, POSE, STANDUP, Refused, busy, needs_imu
 from robot_config import LEG_NAMES
 
 
@@ -77,7 +77,7 @@ class Walking:
             raise busy(self.mode)
         if self.pose_move.current != [0.0] * 6:
             raise busy("posed", "stand")
-        why = self.steer.start_turn(deg, speed) if self.steer else "turn needs the IMU (%s)" % self.no_imu[0]
+        why = self.steer.start_turn(deg, speed) if self.steer else needs_imu("turn", self.no_imu[0])
         if why:
             raise Refused(why)
 
