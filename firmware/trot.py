@@ -101,8 +101,7 @@ class Trot(TrotClock):
         self._inv_U = 1 / self._U
         self._tick = self._t = self._cycle_T = self._c = 0
         self._a = 0.0
-        self._settled = 0
-        self.replay.clear()
+        self._new_maneuver()
         self._stop_T = -1
         self.cycles = cycles
         self.cycles_done = 0
@@ -276,8 +275,7 @@ class Trot(TrotClock):
             self._pending = True
         self._settled += 1
         if self._pending:
-            self._settled = 0
-            self.replay.clear()
+            self._new_maneuver()
             self._install()
             old = self._U
             self._retime()

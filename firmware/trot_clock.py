@@ -136,6 +136,12 @@ class TrotClock:
                 zt[-1] = hz
                 self._zt[i] = zt
 
+    def _new_maneuver(self):
+        """A maneuver came in (a walk's start, or installed at a cycle start): cycles count
+        from it, and the records of the one before are forgotten."""
+        self._settled = 0
+        self.replay.clear()
+
     def _replay(self, c, changed):
         """A continuous walk's full-stride cycle moves the feet as the last one did when it starts
         from the same feet and pair state, two cycles after its maneuver came in (every foot's
