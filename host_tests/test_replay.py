@@ -1,45 +1,39 @@
 """Phase replay: a repeated gait phase sends the servo values it solved the first time, byte for byte."""
-import math
-
-import machine
+import pytest
 from hypothesis import given, settings, strategies as st
 
-import heading
 import ik
-import mpu6050
 import replay
-import steer
 from tools import scenario
-from tools.sim.mpu6050 import MPU6050Model
 
 
 def _session(script, replay_on, imu_rate_dps=None):
-    """SYNC WRITE frames and replies of a scripted session [(t_ms, line)], with or without replay."""
+    """SYNC WRITE frames and replies of a scripted session [(t_ms, line)], with or without replay
+    (for every gait the session builds), and the ticks the heading hold walked corrected."""
     ctl, phone, clock, uart, replies = scenario.make()
-    chip = None
-    if imu_rate_dps is not None:  # the heading hold on, the body turning slowly: it re-aims
-        machine.reset_stub()
-        chip = MPU6050Model(seed=1, errors=False)
-        machine.I2C.attach(1, 0x68, chip)
-        hd = heading.Heading(mpu6050.MPU6050(machine.I2C(1)), 25)
-        hd.start()
-        ctl.steer = steer.Steer(ctl, hd)
+    # the heading hold on (its bias measured standing, by 3.5 s), the body turning slowly from 4
+    # to 10 s: it re-aims the walk
+    chip = scenario.attach_imu(ctl) if imu_rate_dps is not None else None
+    corrected = 0
+    restore = replay.PhaseReplay.restore
     if not replay_on:
-        ctl.gait.replay.restore = lambda units, moved: False
-    phone.timeout_ms = 0
-    script = sorted(script)
-    for t in range(0, 16000, 10):
-        while script and script[0][0] <= t:
-            phone.feed(script.pop(0)[1].encode() + b"\r\n", clock.ms)
-        if chip is not None:
-            w = (0.0, 0.0, math.radians(imu_rate_dps) if 3000 < t < 9000 else 0.0)
-            for _ in range(10):
-                chip.update(w, (0.0, 0.0, 9.81))
-        clock.ms += 10
-        if clock.ms % 40 == 0:
-            ctl.tick()
-        phone.poll(clock.ms)
-    return uart.out, replies, ctl
+        replay.PhaseReplay.restore = lambda self, units, moved: False
+    try:
+        phone.timeout_ms = 0
+        script = sorted(script)
+        for t in range(0, 16000, 10):
+            while script and script[0][0] <= t:
+                phone.feed(script.pop(0)[1].encode() + b"\r\n", clock.ms)
+            if chip is not None:
+                chip.rate = int(imu_rate_dps * 131) if 4000 < t < 10000 else 0
+                corrected += ctl.steer.c != 0.0
+            clock.ms += 10
+            if clock.ms % 40 == 0:
+                ctl.tick()
+            phone.poll(clock.ms)
+    finally:
+        replay.PhaseReplay.restore = restore
+    return uart.out, replies, corrected
 
 
 _num = st.floats(-2.5, 2.5).map(lambda v: round(v, 1))
@@ -52,11 +46,11 @@ _line = st.one_of(
 
 
 @settings(max_examples=40)
-@given(st.lists(st.tuples(st.integers(3000, 14000), _line), min_size=1, max_size=6),
+@given(st.lists(st.tuples(st.integers(3800, 14000), _line), min_size=1, max_size=6),
        st.sampled_from([None, 3.0]))
 def test_replayed_sessions_send_the_solved_frames(script, imu_rate):
-    script = [(2800, "walk 2 0 0 3 30")] + script
-    on, on_replies, ctl = _session(script, True, imu_rate)
+    script = [(3600, "walk 2 0 0 3 30")] + script
+    on, on_replies, _ = _session(script, True, imu_rate)
     off, off_replies, _ = _session(script, False, imu_rate)
     assert on == off
     assert on_replies == off_replies
@@ -114,14 +108,19 @@ def test_an_unfinished_recording_is_not_replayed():
     assert not rp.play
 
 
-def test_a_trot_replays_its_steady_cycles_and_sends_the_solved_frames(monkeypatch):
-    script = [(2800, "gait trot"), (2900, "walk 2.5 0 4 3 30"), (7000, "speed 20"),
+@pytest.mark.parametrize("gait", ["dualpod", "trot"])
+def test_open_loop_and_held_walks_send_the_solved_frames(gait):
+    script = [(3600, "gait " + gait), (3700, "walk 2.5 0 4 3 30"), (7000, "speed 20"),
               (10000, "walk 2 1 0 3 30"), (13000, "stop")]
     for rate in (None, 3.0):
-        on, on_replies, ctl = _session(script, True, rate)
+        on, on_replies, corrected = _session(script, True, rate)
         off, off_replies, _ = _session(script, False, rate)
         assert on == off and on_replies == off_replies
-        assert on_replies[1:3] == ["ok gait trot", "ok walk x=2.5 y=0 w=4 z=3 speed=30 cycles=continuous"]
+        assert on_replies[1:3] == ["ok gait " + gait, "ok walk x=2.5 y=0 w=4 z=3 speed=30 cycles=continuous"]
+        assert (corrected > 0) == (rate is not None)  # held: the hold did re-aim the walk
+
+
+def test_a_trot_replays_its_steady_cycles(monkeypatch):
     calls, ctl, phone, clock, replies = _standing_robot_counting_solves(monkeypatch)
     phone.command("gait", ("trot",))
     phone.feed(b"walk 2.5 0 4 3 30\r\n", clock.ms)
