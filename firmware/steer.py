@@ -14,6 +14,8 @@ BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a wa
 KP = 0.8          # share of the heading error the correction turns away over one cycle
 KI = 0.05         # integral gain per segment (servo zero errors make a steady turn)
 KD = 1.0          # cycles ahead the error is predicted from its rate (damps the hold)
+SHORT_CYCLE_S = 0.32  # a shorter cycle (a fast trot: 0.2 s) corrects less per cycle, as much per
+                      # second: the body and the servos lag the same time (else it oscillates)
 QUANT = 0.25      # deg per step: the correction's resolution (a coxa servo unit is 0.29 deg)
 TURN_W = 8.0      # deg per step at most while turning in place (the L/R keys' turn)
 TRIM_DEG = 0.25   # a turn ends within this (gyro), else one more short turn ...
@@ -128,6 +130,7 @@ class Steer:
         self._kp = int(KP * _GAIN / cd)
         self._ki = int(KI * _GAIN / cd)
         self._kd = int(KD * self._segs * KP * _GAIN / cd)
+        self._short = int(SHORT_CYCLE_S * self.ctl.cfg.tick_hz)  # ticks
         self._bnd = int(self.bound * 100)
         self.active = True
 
@@ -151,18 +154,24 @@ class Steer:
         if not self._first:
             self.target = hd.wrap(self.target + self._step)
         self._first = False
-        tot = n = 0
+        tot = n = seen = 0
         for k in range(self._segs):
             tot += self._sums[k]
             n += self._ns[k]
+            if self._ns[k]:
+                seen += 1
         if not n:
             return
         e = tot // n  # centidegrees, the mean over the last cycle
         d = e - self._ep if self._seen > self._segs else 0  # its change since the last segment
         self._ep, self._seen = e, min(self._seen + 1, _RING + 1)
+        p, i = e * self._kp + d * self._kd, e * self._ki
+        cyc = n * self._segs // seen  # ticks a cycle takes
+        if cyc < self._short:
+            p, i = p // self._short * cyc, i // self._short * cyc
         b = self._bnd * _GAIN
-        self._i = _clamp(self._i + e * self._ki, b)
-        c = _clamp((e * self._kp + d * self._kd + self._i) // _GAIN, self._bnd)
+        self._i = _clamp(self._i + i, b)
+        c = _clamp((p + self._i) // _GAIN, self._bnd)
         q = self._cq
         if c > q * _Q + _Q * 3 // 4 or c < q * _Q - _Q * 3 // 4:  # past a step, with hysteresis
             self._cq = (c + _Q // 2) // _Q

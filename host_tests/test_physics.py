@@ -1,4 +1,5 @@
 """Physics mode of the runner (MuJoCo twin): stand-up, walk, turn, pose, bus frames, present state, TCP, determinism."""
+import math
 import os
 import socket
 import subprocess
@@ -193,3 +194,17 @@ def test_trot_turn_in_place_matches_the_kinematic_runner():
     assert twin["cycles"] == kinematic["cycles"] == 4 and not twin["fell"]
     assert abs(kinematic["heading_deg"] - 80.0) < 1.0
     assert abs(twin["heading_deg"] - kinematic["heading_deg"]) < 4.0
+
+
+def test_a_held_fast_trot_does_not_swing():
+    """The trot at 50 Hz cycles in 0.2 s. The hold corrected as much per cycle as on a 0.48 s
+    dualpod cycle, so it corrected 2.4 times as much per second while the body and the servos lag
+    the same time: the heading swung back and forth, growing to 18 deg (this robot, 8 s of F)."""
+    from tools.bench.experiments import MISCAL_UNITS, sample_at
+    script = SETTLE + "gait trot\nrate 50\ntimeout 0\n@key q\n" + "@key F\n" * 120 + "@key S\n@wait 1\n"
+    sim, m = simulate(script, imu="mpu6050", zero_error=MISCAL_UNITS, seed=3)
+    assert "ok rate 50 Hz" in sim.replies and not m["fell"]
+    t0 = next(t for t, r in zip(sim.reply_times, sim.replies) if r.startswith("ok timeout"))
+    y0 = sample_at(sim.samples, t0)["rpy"][2]
+    swing = [abs(math.degrees(sample_at(sim.samples, t0 + 1 + 0.1 * i)["rpy"][2] - y0)) for i in range(51)]
+    assert max(swing) < 4.0

@@ -1,7 +1,8 @@
 """Heading bench (issue 14): table 4.8 with the heading hold on and off, gyro turns, the F key at
-full speed, and FIFO vs sampled gyro on the rocking dualpod; the twin's MPU-6050 with its errors.
+full speed (dualpod 25 Hz; the trot at 50 and 100 Hz), and FIFO vs sampled gyro on the rocking
+dualpod; the twin's MPU-6050 with its errors.
 
-    nice .venv/bin/python -m tools.bench_imu [--quick] [--sections heading,turn,fkey,alias]
+    nice .venv/bin/python -m tools.bench_imu [--quick] [--sections heading,turn,fkey,trot,alias]
 
 Writes out/bench/imu.md (and imu.pickle); prints the tables."""
 import argparse
@@ -25,6 +26,7 @@ OUT = os.path.join(ROOT, "out", "bench")
 TURNS = (15, 45, 90, 180, -15, -45, -90, -180)
 WALK = (2.8, 40, 14)          # the 1.5 m walk: 14 cycles of 2.8 cm at 40 cm/s
 FKEY_SECONDS = 8
+TROT_RATES = ((50, 57600), (100, 1000000))  # (Hz, servo baud): the trot's fast cycles (0.2 s)
 TARGET_END_DEG = 1.5          # issue 14: every 1.5 m walk ends within this of its start heading
 TARGET_MEAN_DEG = 1.0         # ... and the mean |heading| at each speed is at most this
 TARGET_TURN_DEG = 3.0
@@ -38,8 +40,9 @@ def run(job):
     """Worker: (key, script, zero_error, seed, imu) -> (key, measurements)."""
     from tools.sim.runner import Simulation, parse_script
     key, script, zero_error, seed, imu = job
+    board = {"SERVO_BAUD": dict(TROT_RATES)[key[3]]} if key[0] == "trot" else None
     sim = Simulation(parse_script(script), physics="mujoco", zero_error=zero_error, seed=seed,
-                     imu=imu)
+                     imu=imu, board=board)
     if key[0] == "alias":
         return key, _alias(sim)
     with contextlib.redirect_stdout(io.StringIO()):
@@ -52,6 +55,8 @@ def run(job):
         if not replied:  # refused: a worker must not raise StopIteration into the pool
             return key, {"error": "no '%s' reply: %s" % (first, sim.replies)}
         out = _from(sim, replied[0])
+        if key[0] == "trot":
+            out.update(_swing(sim, replied[0]))
     out.update(fell=m["fell"], notices=m["notices"],
                errors=[r for r in sim.replies if r.startswith("err")])
     return key, out
@@ -63,6 +68,17 @@ def _from(sim, t0):
     dy = (end["pos_cm"][1] - a["pos_cm"][1]) / 100
     return {"distance_m": math.hypot(dx, dy),
             "heading_deg": math.degrees(end["rpy"][2] - a["rpy"][2])}
+
+
+def _swing(sim, t0):
+    """RMS and largest |heading| from the start, and the speed, over the drive's last
+    FKEY_SECONDS - 1 s (the first second speeds up)."""
+    y0 = _sample_at(sim.samples, t0)["rpy"][2]
+    s = [_sample_at(sim.samples, t0 + 1 + 0.1 * i) for i in range(10 * (FKEY_SECONDS - 1) + 1)]
+    ys = [math.degrees(x["rpy"][2] - y0) for x in s]
+    d = math.hypot(s[-1]["pos_cm"][0] - s[0]["pos_cm"][0], s[-1]["pos_cm"][1] - s[0]["pos_cm"][1])
+    return {"rms_deg": math.sqrt(_mean(y * y for y in ys)), "max_deg": max(abs(y) for y in ys),
+            "speed_mps": d / 100 / (FKEY_SECONDS - 1)}
 
 
 def _alias(sim):
@@ -137,14 +153,22 @@ def jobs(sections, quick):
                 job = (("turn", seed, deg), SETTLE + "turn %g\n@wait done\n@wait 0.5\n" % deg,
                        MISCAL_UNITS, seed, "mpu6050")
                 (first if deg in (90, -45) else half if seed <= 4 else rest).append(job)
+    keys = "@key q\n" + "@key F\n" * (FKEY_SECONDS * 20) + "@key S\n@wait 2\n"
     if "fkey" in sections:
-        keys = "@key q\n" + "@key F\n" * (FKEY_SECONDS * 20) + "@key S\n@wait 2\n"
         for hold in ("on", "off"):
             for seed in seeds:
                 mode = "hold" if hold == "on" else "free"
                 (half if seed <= 4 else rest).append(
                     (("fkey", hold, seed), SETTLE + "heading %s\n" % mode + keys, MISCAL_UNITS,
                      seed, "mpu6050"))
+    if "trot" in sections:
+        for hz, _ in TROT_RATES:
+            for hold in ("on", "off"):
+                for seed in seeds:
+                    script = SETTLE + "gait trot\nrate %d\nheading %s\n" % (
+                        hz, "hold" if hold == "on" else "free") + keys
+                    (half if seed <= 4 else rest).append(
+                        (("trot", hold, seed, hz), script, MISCAL_UNITS, seed, "mpu6050"))
     if "alias" in sections:
         for seed in ALIAS_SEEDS:
             (half if seed <= 2 else rest).append(
@@ -234,6 +258,25 @@ def table_fkey(r):
             ["hold", "mean deg", "mean |deg|", "max |deg|", "mean distance m"], rows, [])
 
 
+def table_trot(r):
+    seeds = sorted({k[2] for k in _keys(r, "trot")})
+    rows = []
+    for hz, bps in TROT_RATES:
+        for h in ("on", "off"):
+            got = [r[("trot", h, s, hz)] for s in seeds if ("trot", h, s, hz) in r]
+            if got:
+                rows.append([hz, bps, h, _mean(g["rms_deg"] for g in got),
+                             max(g["max_deg"] for g in got), max(abs(g["heading_deg"]) for g in got),
+                             _mean(g["speed_mps"] for g in got)])
+    return ("The trot at full key speed (F, q) for %d s, servo zeros +-4, %d seeds" % (FKEY_SECONDS, len(seeds)),
+            ["Hz", "servo baud", "hold", "mean RMS heading deg", "max |heading| deg",
+             "max |end heading| deg", "mean speed m/s"], rows,
+            ["Heading from the drive's start, sampled every 0.1 s from 1 s in to the end of the "
+             "drive (RMS, max; speed over the same span), and after the stop (end). A trot cycle "
+             "takes 0.2 s here: the hold corrects as much per second as on cycles of 0.32 s "
+             "(steer.SHORT_CYCLE_S)."])
+
+
 def table_alias(r):
     seeds = sorted(k[1] for k in _keys(r, "alias"))
     rows = [["body gyro Z integrated at 1 kHz (no chip)",
@@ -254,7 +297,7 @@ def table_alias(r):
 def tables(r):
     out = []
     for kind, fn in (("heading", table_heading), ("turn", table_turn), ("fkey", table_fkey),
-                     ("alias", table_alias)):
+                     ("trot", table_trot), ("alias", table_alias)):
         if _keys(r, kind):
             out.append(fn(r))
     if any(k[1] == "off" for k in _keys(r, "heading")):
@@ -264,7 +307,7 @@ def tables(r):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.bench_imu", description=__doc__)
-    ap.add_argument("--sections", default="heading,turn,fkey,alias")
+    ap.add_argument("--sections", default="heading,turn,fkey,trot,alias")
     ap.add_argument("--quick", action="store_true", help="fewer speeds and turns, hold on only")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--out", default=OUT)
