@@ -16,12 +16,12 @@ KI = 0.05         # integral gain per segment (servo zero errors make a steady t
 KD = 1.0          # cycles ahead the error is predicted from its rate (damps the hold)
 SHORT_CYCLE_S = 0.32  # a shorter cycle (a fast trot: 0.2 s) corrects less per cycle, as much per
                       # second: the body and the servos lag the same time (else it oscillates)
-QUANT = 0.25      # deg per step: the correction's resolution (a coxa servo unit is 0.29 deg)
+QUANT = 0.5       # deg per step: the correction's resolution (1.7 units of a coxa servo)
 TURN_W = 8.0      # deg per step at most while turning in place (the L/R keys' turn)
 TRIM_DEG = 0.25   # a turn ends within this (gyro), else one more short turn ...
 MAX_TRIMS = 3     # ... at most this many
 _GAIN = const(10000)   # integer gains in 1/_GAIN
-_Q = const(25)         # QUANT in centidegrees
+_Q = const(50)         # QUANT in centidegrees
 _RING = const(8)       # segments per cycle at most (the crawl has 9 phases: its ring is the last 8)
 
 

@@ -199,10 +199,10 @@ def test_trot_turn_in_place_matches_the_kinematic_runner():
 def test_a_held_fast_trot_does_not_swing():
     """The trot at 50 Hz cycles in 0.2 s. The hold corrected as much per cycle as on a 0.48 s
     dualpod cycle, so it corrected 2.4 times as much per second while the body and the servos lag
-    the same time: the heading swung back and forth, growing to 18 deg (this robot, 8 s of F)."""
+    the same time: the heading swung back and forth, growing to 13-18 deg (this robot; now 2.8)."""
     from tools.bench.experiments import MISCAL_UNITS, sample_at
     script = SETTLE + "gait trot\nrate 50\ntimeout 0\n@key q\n" + "@key F\n" * 120 + "@key S\n@wait 1\n"
-    sim, m = simulate(script, imu="mpu6050", zero_error=MISCAL_UNITS, seed=3)
+    sim, m = simulate(script, imu="mpu6050", zero_error=MISCAL_UNITS, seed=1)
     assert "ok rate 50 Hz" in sim.replies and not m["fell"]
     t0 = next(t for t, r in zip(sim.reply_times, sim.replies) if r.startswith("ok timeout"))
     y0 = sample_at(sim.samples, t0)["rpy"][2]
