@@ -1,8 +1,8 @@
 """Heading bench (issue 14): table 4.8 with the heading hold on and off, gyro turns, the F key at
-full speed (dualpod 25 Hz; the trot at 50 and 100 Hz), and FIFO vs sampled gyro on the rocking
-dualpod; the twin's MPU-6050 with its errors.
+full speed (dualpod 25 Hz; the trot at 50 and 100 Hz), the 1.5 m walk's distance from 10 start
+times, and FIFO vs sampled gyro on the rocking dualpod; the twin's MPU-6050 with its errors.
 
-    nice .venv/bin/python -m tools.bench_imu [--quick] [--sections heading,turn,fkey,trot,alias]
+    nice .venv/bin/python -m tools.bench_imu [--quick] [--sections heading,turn,fkey,trot,distance,alias]
 
 Writes out/bench/imu.md (and imu.pickle); prints the tables."""
 import argparse
@@ -27,6 +27,7 @@ TURNS = (15, 45, 90, 180, -15, -45, -90, -180)
 WALK = (2.8, 40, 14)          # the 1.5 m walk: 14 cycles of 2.8 cm at 40 cm/s
 FKEY_SECONDS = 8
 TROT_RATES = ((50, 57600), (100, 1000000))  # (Hz, servo baud): the trot's fast cycles (0.2 s)
+START_TIMES = 10              # the 1.5 m walk's distance: each robot from this many start times
 TARGET_END_DEG = 1.5          # issue 14: every 1.5 m walk ends within this of its start heading
 TARGET_MEAN_DEG = 1.0         # ... and the mean |heading| at each speed is at most this
 TARGET_TURN_DEG = 3.0
@@ -47,7 +48,7 @@ def run(job):
         return key, _alias(sim)
     with contextlib.redirect_stdout(io.StringIO()):
         m = sim.run()
-    if key[0] == "heading":
+    if key[0] in ("heading", "distance"):
         out = measure(sim)
     else:  # from the reply to `turn` or `heading` (the keys get none) to the end
         first = "ok turn" if key[0] == "turn" else "ok heading"
@@ -169,6 +170,15 @@ def jobs(sections, quick):
                         hz, "hold" if hold == "on" else "free") + keys
                     (half if seed <= 4 else rest).append(
                         (("trot", hold, seed, hz), script, MISCAL_UNITS, seed, "mpu6050"))
+    if "distance" in sections:
+        # Distance in the twin depends on when the walk starts (its chaos): many start times,
+        # held and open loop from the same ones (a paired comparison).
+        for k in range(2 if quick else START_TIMES):
+            for seed in (0,) + tuple(seeds):
+                for hold, imu in (("on", "mpu6050"), ("off", "none")):
+                    script = "@wait %.3f\n" % (1 + k * 0.113) + walk_script(*WALK)[len(SETTLE):]
+                    rest.append((("distance", hold, seed, k), script, MISCAL_UNITS if seed else 0,
+                                 seed, imu))
     if "alias" in sections:
         for seed in ALIAS_SEEDS:
             (half if seed <= 2 else rest).append(
@@ -277,6 +287,33 @@ def table_trot(r):
              "(steer.SHORT_CYCLE_S)."])
 
 
+def table_distance(r):
+    pairs = [(r[k], r[("distance", "off") + k[2:]]) for k in sorted(_keys(r, "distance"))
+             if k[1] == "on" and ("distance", "off") + k[2:] in r]
+    if not pairs:
+        return None
+    diff = [a["distance_m"] - b["distance_m"] for a, b in pairs]
+    times = len({k[3] for k in _keys(r, "distance")})
+    n = len(diff)
+    m = _mean(diff)
+    se = math.sqrt(sum((x - m) ** 2 for x in diff) / (n - 1) / n) if n > 1 else 0.0
+    rows = []
+    for h, i in (("on", 0), ("off", 1)):
+        rows.append([h, n, _mean(p[i]["distance_m"] for p in pairs),
+                     min(p[i]["distance_m"] for p in pairs), max(p[i]["distance_m"] for p in pairs),
+                     _mean(abs(p[i]["heading_deg"]) for p in pairs),
+                     max(abs(p[i]["heading_deg"]) for p in pairs)])
+    return ("The 1.5 m walk at %d cm/s from %d start times, 9 robots: distance, hold on vs open loop"
+            % (WALK[1], times),
+            ["hold", "runs", "mean dist m", "min m", "max m", "mean |heading| deg", "max |heading| deg"],
+            rows,
+            ["Start times 1.000-%.3f s after boot; the calibrated robot and seeds 1-8 (servo zeros "
+             "+-4). Held minus open loop, paired by robot and start time: %+.4f m (%+.2f %%), "
+             "standard error %.4f m; held at least as far in %d of %d." % (
+                 1 + (times - 1) * 0.113, m, 100 * m / _mean(p[1]["distance_m"] for p in pairs),
+                 se, sum(x >= 0 for x in diff), n)])
+
+
 def table_alias(r):
     seeds = sorted(k[1] for k in _keys(r, "alias"))
     rows = [["body gyro Z integrated at 1 kHz (no chip)",
@@ -297,9 +334,11 @@ def table_alias(r):
 def tables(r):
     out = []
     for kind, fn in (("heading", table_heading), ("turn", table_turn), ("fkey", table_fkey),
-                     ("trot", table_trot), ("alias", table_alias)):
-        if _keys(r, kind):
-            out.append(fn(r))
+                     ("trot", table_trot), ("distance", table_distance),
+                     ("alias", table_alias)):
+        t = fn(r) if _keys(r, kind) else None
+        if t is not None:
+            out.append(t)
     if any(k[1] == "off" for k in _keys(r, "heading")):
         out.insert(1, table_open_loop(r))
     return out
@@ -307,7 +346,7 @@ def tables(r):
 
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.bench_imu", description=__doc__)
-    ap.add_argument("--sections", default="heading,turn,fkey,trot,alias")
+    ap.add_argument("--sections", default="heading,turn,fkey,trot,distance,alias")
     ap.add_argument("--quick", action="store_true", help="fewer speeds and turns, hold on only")
     ap.add_argument("--processes", type=int, default=2)
     ap.add_argument("--out", default=OUT)
