@@ -4,13 +4,13 @@ import os
 import sys
 
 from tools import fwload, mpvm
+from tools.bench_ram import BUDGET_TICK as TARGET  # heap bytes per tick (issue 12)
 from tools.fwload import ROOT
 
 fwload.add_to_path()  # tools/scenario.py imports the firmware by bare name, as on the board
 from tools import scenario  # noqa: E402
 OUT = os.path.join(ROOT, "out", "bench", "tick.json")
 RATES = (25, 50, 100)
-TARGET = 1500  # heap bytes per tick
 
 
 def measure(name, hz):
