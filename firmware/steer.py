@@ -14,7 +14,7 @@ BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a wa
 KP = 0.8          # share of the heading error the correction turns away over one cycle
 KI = 0.05         # integral gain per segment (servo zero errors make a steady turn)
 KD = 1.0          # cycles ahead the error is predicted from its rate (damps the hold)
-SHORT_CYCLE_S = 0.32  # a shorter cycle (a fast trot: 0.2 s) corrects less per cycle, as much per
+SHORT_CYCLE_MS = 320  # a shorter cycle (a fast trot: 200 ms) corrects less per cycle, as much per
                       # second: the body and the servos lag the same time (else it oscillates)
 QUANT = 0.5       # deg per step: the correction's resolution (1.7 units of a coxa servo)
 TURN_W = 8.0      # deg per step at most while turning in place (the L/R keys' turn)
@@ -130,7 +130,7 @@ class Steer:
         self._kp = int(KP * _GAIN / cd)
         self._ki = int(KI * _GAIN / cd)
         self._kd = int(KD * self._segs * KP * _GAIN / cd)
-        self._short = int(SHORT_CYCLE_S * self.ctl.cfg.tick_hz)  # ticks
+        self._short = SHORT_CYCLE_MS * self.ctl.cfg.tick_hz // 1000  # ticks (no float: 7.99 -> 7)
         self._bnd = int(self.bound * 100)
         self.active = True
 
@@ -166,7 +166,7 @@ class Steer:
         d = e - self._ep if self._seen > self._segs else 0  # its change since the last segment
         self._ep, self._seen = e, min(self._seen + 1, _RING + 1)
         p, i = e * self._kp + d * self._kd, e * self._ki
-        cyc = n * self._segs // seen  # ticks a cycle takes
+        cyc = n * g.segments // seen  # ticks a cycle takes (the ring may hold fewer segments)
         if cyc < self._short:
             p, i = p // self._short * cyc, i // self._short * cyc
         b = self._bnd * _GAIN

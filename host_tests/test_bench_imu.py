@@ -13,13 +13,13 @@ def test_trot_section_runs_the_trot_at_both_fast_rates_held_and_open():
 
 def test_distance_section_pairs_held_and_open_loop_runs_from_the_same_start():
     jobs = bench_imu.jobs(["distance"], False)
-    scripts = {j[0]: j[1] for j in jobs}
+    runs = {j[0]: j[1:4] for j in jobs}  # script, servo zero error, seed
     assert len(jobs) == 2 * 9 * bench_imu.START_TIMES
-    for (kind, hold, seed, k), script in scripts.items():
-        assert script == scripts[(kind, "off" if hold == "on" else "on", seed, k)]
-    assert len(set(scripts.values())) == bench_imu.START_TIMES
-    imus = {j[0][1]: j[4] for j in jobs}
-    assert imus == {"on": "mpu6050", "off": "none"}
+    for (kind, hold, seed, k), run in runs.items():
+        assert run == runs[(kind, "off" if hold == "on" else "on", seed, k)]
+        assert run[2] == seed and (run[1] > 0) == (seed > 0)
+    assert len({run[0] for run in runs.values()}) == bench_imu.START_TIMES
+    assert {(j[0][1], j[4]) for j in jobs} == {("on", "mpu6050"), ("off", "none")}
 
 
 def test_distance_table_reports_the_paired_difference():

@@ -199,7 +199,7 @@ def test_trot_turn_in_place_matches_the_kinematic_runner():
 def test_a_held_fast_trot_does_not_swing():
     """The trot at 50 Hz cycles in 0.2 s. The hold corrected as much per cycle as on a 0.48 s
     dualpod cycle, so it corrected 2.4 times as much per second while the body and the servos lag
-    the same time: the heading swung back and forth, growing to 13-18 deg (this robot; now 2.8)."""
+    the same time: the heading swung back and forth and grew (this robot, 6 s: 12.9 deg; now 2.8)."""
     from tools.bench.experiments import MISCAL_UNITS, sample_at
     script = SETTLE + "gait trot\nrate 50\ntimeout 0\n@key q\n" + "@key F\n" * 120 + "@key S\n@wait 1\n"
     sim, m = simulate(script, imu="mpu6050", zero_error=MISCAL_UNITS, seed=1)

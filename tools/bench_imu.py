@@ -284,7 +284,7 @@ def table_trot(r):
             ["Heading from the drive's start, sampled every 0.1 s from 1 s in to the end of the "
              "drive (RMS, max; speed over the same span), and after the stop (end). A trot cycle "
              "takes 0.2 s here: the hold corrects as much per second as on cycles of 0.32 s "
-             "(steer.SHORT_CYCLE_S)."])
+             "(steer.SHORT_CYCLE_MS)."])
 
 
 def table_distance(r):
@@ -293,7 +293,7 @@ def table_distance(r):
     if not pairs:
         return None
     diff = [a["distance_m"] - b["distance_m"] for a, b in pairs]
-    times = len({k[3] for k in _keys(r, "distance")})
+    times = len({k[3] for k in _keys(r, "distance") if k[1] == "on" and ("distance", "off") + k[2:] in r})
     n = len(diff)
     m = _mean(diff)
     se = math.sqrt(sum((x - m) ** 2 for x in diff) / (n - 1) / n) if n > 1 else 0.0
@@ -307,10 +307,10 @@ def table_distance(r):
             % (WALK[1], times),
             ["hold", "runs", "mean dist m", "min m", "max m", "mean |heading| deg", "max |heading| deg"],
             rows,
-            ["Start times 1.000-%.3f s after boot; the calibrated robot and seeds 1-8 (servo zeros "
-             "+-4). Held minus open loop, paired by robot and start time: %+.4f m (%+.2f %%), "
+            ["Start times 1.000 s after boot and then every 0.113 s; the calibrated robot and seeds "
+             "1-8 (servo zeros +-4). Held minus open loop, paired by robot and start time: %+.4f m (%+.2f %%), "
              "standard error %.4f m; held at least as far in %d of %d." % (
-                 1 + (times - 1) * 0.113, m, 100 * m / _mean(p[1]["distance_m"] for p in pairs),
+                 m, 100 * m / _mean(p[1]["distance_m"] for p in pairs),
                  se, sum(x >= 0 for x in diff), n)])
 
 

@@ -38,6 +38,9 @@ HELD = {
     "held_keys": ((0.8, b"5"), (0.1, b"G"), (1.5, b"S"), (2.0, b"L"), (1.0, b"S"), (2.0, None)),
     "held_trot": ((0.8, b"gait trot\r\n"), (0.1, b"walk 2.5 0 4 3 30 2\r\n"), (6.0, None)),
     "held_turn": ((0.8, b"turn 30\r\n"), (6.0, b"status\r\n"), (0.1, None)),
+    # 50 Hz: the trot's cycle (10 ticks) is short, so the hold's gains are cut (steer.SHORT_CYCLE_MS)
+    "held_fast_trot": ((0.8, b"timeout 0\r\n"), (0.1, b"rate 50\r\n"), (0.1, b"gait trot\r\n"),
+                       (0.1, b"walk 2.5 0 0 3 60 16\r\n"), (5.0, None)),
 }
 SCENARIOS.update(HELD)
 # Benchmark scenarios: the commands that keep the robot busy while its ticks are measured
