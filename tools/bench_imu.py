@@ -288,12 +288,13 @@ def table_trot(r):
 
 
 def table_distance(r):
-    pairs = [(r[k], r[("distance", "off") + k[2:]]) for k in sorted(_keys(r, "distance"))
-             if k[1] == "on" and ("distance", "off") + k[2:] in r]
-    if not pairs:
+    held = [k for k in sorted(_keys(r, "distance"))
+            if k[1] == "on" and ("distance", "off") + k[2:] in r]  # with their open-loop pair
+    if not held:
         return None
+    pairs = [(r[k], r[("distance", "off") + k[2:]]) for k in held]
     diff = [a["distance_m"] - b["distance_m"] for a, b in pairs]
-    times = len({k[3] for k in _keys(r, "distance") if k[1] == "on" and ("distance", "off") + k[2:] in r})
+    times = len({k[3] for k in held})
     n = len(diff)
     m = _mean(diff)
     se = math.sqrt(sum((x - m) ** 2 for x in diff) / (n - 1) / n) if n > 1 else 0.0
