@@ -31,8 +31,17 @@ def own_names():
     """Module names the firmware, the stubs and the board folder define."""
     names = []
     for folder in (FIRMWARE, STUBS, BOARD_DIR):
-        names += [f[:-3] for f in sorted(os.listdir(folder)) if f.endswith(".py")]
+        for f in sorted(os.listdir(folder)):
+            if f.endswith(".py"):
+                names.append(f[:-3])
+            elif os.path.isfile(os.path.join(folder, f, "__init__.py")):  # the stub `machine` package
+                names.append(f)
     return names
+
+
+def _own_loaded(own):
+    """Loaded modules named in own, with their submodules (machine.uart ...)."""
+    return [n for n in sys.modules if n in own or n.split(".")[0] in own]
 
 
 @contextlib.contextmanager
@@ -41,13 +50,13 @@ def isolated(*names, board=False):
     main.py); yields the modules. sys.path and sys.modules are restored on the way out."""
     saved_path = list(sys.path)
     own = own_names()
-    saved = {n: sys.modules.pop(n) for n in own if n in sys.modules}
+    saved = {n: sys.modules.pop(n) for n in _own_loaded(own)}
     sys.path[:0] = [FIRMWARE, STUBS] + ([BOARD_DIR] if board else [])
     try:
         yield [importlib.import_module(n) for n in names]
     finally:
         sys.path[:] = saved_path
-        for n in own:
+        for n in _own_loaded(own):
             sys.modules.pop(n, None)
         sys.modules.update(saved)
 
