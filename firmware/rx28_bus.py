@@ -1,4 +1,9 @@
-"""RX-28 servo bus transport: a half-duplex UART with the MAX485 direction pin, over the rx28 protocol."""
+"""RX-28 servo bus transport: a half-duplex UART with the MAX485 direction pin, over the rx28 protocol.
+
+The one owner of the bus. The soft timer may run the tick at any bytecode boundary of main-loop
+code, inside a transaction too: while one runs (`held`) the tick's frame and health READ are
+skipped and a broadcast it sends (torque off after a fall) goes out when the transaction ends.
+Every transaction first waits out the reply to the tick's pending READ, which would collide."""
 from compat import ticks_us, ticks_diff
 from rx28 import (BAD_ARG, BROADCAST_ID, CORRUPT, ID, MAX_ID, MAX_PACKET, MODEL_NUMBER, OK,
                   PRESENT_POSITION, SERVO_ERROR, TIMEOUT, TORQUE_ENABLE, WRONG_ID, build_ping,
@@ -39,6 +44,10 @@ class Bus:
         self._req = bytearray(8)  # the READ of request(): kept to tell its echo from a reply
         self._pending = -1        # id whose reply collect() picks up, -1: none
         self._pending_n = 0
+        self.held = 0             # 1 while a transaction owns the bus
+        self._later = bytearray(8)  # a broadcast the tick sent meanwhile, sent when it ends
+        self._later_n = 0
+        self.skipped = 0          # tick frames and reads skipped while a transaction held the bus
         self._b1 = bytearray(1)
         self._b2 = bytearray(2)
         self.rx_len = 0  # bytes received by the last transact, the reply starting at rx_start
@@ -52,7 +61,14 @@ class Bus:
         de_pin.value(0)
 
     def send(self, frame, n=-1):
-        """Transmit frame[:n] (all of it by default) with the driver enabled; returns n."""
+        """Transmit frame[:n] (all of it by default) with the driver enabled; returns n (0 and
+        nothing sent while a transaction holds the bus: the tick sends again next period)."""
+        if self.held:
+            self.skipped += 1
+            return 0
+        return self._send(frame, n)
+
+    def _send(self, frame, n=-1):
         if frame is None:
             return 0
         if n < 0:
@@ -71,22 +87,59 @@ class Bus:
         return n
 
     def drain(self):
-        u = self.uart
-        while u.any():
-            if not u.readinto(self.rx):
+        # readinto(buf) waits timeout_char (2 ms) after the last byte unless buf is just what is there
+        u, rx = self.uart, self.rx
+        k = u.any()
+        while k:
+            if not u.readinto(self._rxmv[:k if k < len(rx) else len(rx)]):
                 break
+            k = u.any()
 
     def transact(self, frame, n, expected_id, nparams):
         """Send, then wait for expected_id's status with nparams params -> (code, error, nparams)."""
-        self._pending = -1  # a request()'s reply, if any, is drained away with the rest
-        if expected_id == BROADCAST_ID or (n > 2 and frame[2] == BROADCAST_ID):
-            return _NO_REPLY if self.send(frame, n) else _BAD_ARG_RESULT
-        self.drain()
-        if not self.send(frame, n):
+        broadcast = expected_id == BROADCAST_ID or (n > 2 and frame[2] == BROADCAST_ID)
+        if self.held:  # the tick, inside a main-loop transaction
+            if broadcast and 0 < n <= len(self._later) and n <= len(frame):
+                self._later[:n] = frame[:n]
+                self._later_n = n
+                return _NO_REPLY
+            self.skipped += 1
             return _BAD_ARG_RESULT
-        res = self._receive(frame, n, expected_id, nparams)
-        self._count(res[0], res[1])
-        return res
+        self.held = 1
+        try:
+            self._settle()
+            if broadcast:
+                return _NO_REPLY if self._send(frame, n) else _BAD_ARG_RESULT
+            self.drain()
+            if not self._send(frame, n):
+                return _BAD_ARG_RESULT
+            res = self._receive(frame, n, expected_id, nparams)
+            self._count(res[0], res[1])
+            return res
+        finally:
+            self.held = 0
+            if self._later_n:
+                n, self._later_n = self._later_n, 0
+                self._send(self._later, n)
+
+    def _settle(self):
+        """Wait out the reply to the pending request() (it is drained away: collect() says None)."""
+        if self._pending < 0:
+            return
+        self._pending = -1
+        u, rx = self.uart, self.rx
+        want = 6 + self._pending_n
+        limit = reply_timeout_us(self._pending_n, self.baud, self.return_delay_us)
+        got = 0
+        t0 = ticks_us()  # the reply is due within limit of the request: of now, at the latest
+        while ticks_diff(ticks_us(), t0) < limit and got < len(rx):
+            k = u.any()
+            if k:
+                if k > len(rx) - got:
+                    k = len(rx) - got
+                got += u.readinto(self._rxmv[got:got + k]) or 0
+                if got - _echo_end(rx, got, self._req, 8) >= want:
+                    return
 
     def _count(self, c, err):
         if c == OK or c == SERVO_ERROR:
@@ -103,11 +156,14 @@ class Bus:
 
         The servo answers within its return delay plus the reply's wire time (about 2 ms at
         57600 baud); collect() picks the reply up later, at the next control tick."""
+        if self.held:
+            self.skipped += 1
+            return False
         n = build_read(self._req, sid, addr, count)
         if not n:
             return False
         self.drain()
-        self.send(self._req, n)
+        self._send(self._req, n)
         self._pending = sid
         self._pending_n = count
         return True
@@ -117,11 +173,12 @@ class Bus:
         self.params; TIMEOUT when nothing came (a silent servo costs one look); None when no
         request is pending (none made, or another transaction drained its reply)."""
         sid = self._pending
-        if sid < 0:
+        if sid < 0 or self.held:
             return None
         self._pending = -1
         u, rx = self.uart, self.rx
-        got = (u.readinto(rx) or 0) if u.any() else 0
+        k = u.any()
+        got = (u.readinto(self._rxmv[:k if k < len(rx) else len(rx)]) or 0) if k else 0
         skip = _echo_end(rx, got, self._req, 8)
         res = parse_status(rx, got, sid, self.params, skip)
         c = res[0]

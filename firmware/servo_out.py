@@ -70,8 +70,8 @@ class ServoOut:
         for n in range(12):
             frame.set(n, units[n], want[n])
         buf = frame.seal()  # None only if a servo value was refused (never set)
-        if buf is not None and self.bus is not None:
-            self.bus.send(buf, len(buf))
+        # 0 sent: a main-loop transaction holds the bus (rx28_bus); the next tick sends again
+        if buf is not None and self.bus is not None and self.bus.send(buf, len(buf)):
             self.frames += 1
             if with_speed:
                 self.speed_frames += 1
