@@ -104,7 +104,7 @@ def command(ctl, bps, path):
         return "baud %d already" % bps
     done = change(ctl, bps)
     import calib_store  # released with this module (phone.py)
-    problem = calib_store.save(ctl.cfg, path or calib_store.DEFAULT_PATH)
+    problem = calib_store.save(ctl.cfg, path or calib_store.DEFAULT_PATH, ctl.on_flash)
     return done + ("; saved" if problem is None else "; " + problem)
 
 

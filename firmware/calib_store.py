@@ -245,11 +245,14 @@ def load(cfg, path=DEFAULT_PATH):
         return CORRUPT, "calibration load failed: %r" % e
 
 
-def save(cfg, path=DEFAULT_PATH):
+def save(cfg, path=DEFAULT_PATH, feed=None):
     """Write cfg's calibration to path atomically (path.tmp, read back, rename) -> None or error.
 
-    A failed save leaves path as it was and no path.tmp behind (unless that is not a file)."""
+    A failed save leaves path as it was and no path.tmp behind (unless that is not a file).
+    feed() (the watchdog's) runs before each flash step: a step stalls the CPU for at most two
+    sector erases (up to 2.2 s), the whole save for several."""
     tmp = path + ".tmp"
+    feed = feed or _nothing
     try:
         calib = calibration(cfg)
         why = _check_calib(calib)
@@ -258,15 +261,19 @@ def save(cfg, path=DEFAULT_PATH):
         if _kind(tmp) == "directory":
             return "not saved: %s is a directory; remove it" % tmp
         text = _file_text(calib)
-        why = _write(tmp, text)
+        feed()
+        why = _write(tmp, text, feed)
         if why is None:
             status, message, back = _parse(tmp)
             if status != SAVED or back != calib:
                 why = "read-back of %s failed (%s)" % (tmp, message)
         if why is None:
+            feed()
             os.rename(tmp, path)  # replaces path (POSIX; MicroPython FAT/littlefs)
+            feed()
             if hasattr(os, "sync") and not hasattr(os, "fsync"):  # MicroPython: flush the block device
                 os.sync()
+                feed()
             return None
     except Exception as e:  # noqa: BLE001 - OSError (flash full, no such dir), MemoryError
         why = repr(e)
@@ -275,15 +282,21 @@ def save(cfg, path=DEFAULT_PATH):
     return "not saved: " + why
 
 
-def _write(tmp, text):
+def _nothing():
+    pass
+
+
+def _write(tmp, text, feed):
     f = open(tmp, "w")
     try:
         n = f.write(text)
         f.flush()
         if hasattr(os, "fsync") and hasattr(f, "fileno"):  # CPython
             os.fsync(f.fileno())
+            feed()
     finally:
         f.close()
+        feed()
     if n is not None and n != len(text):
         return "short write to %s (%d of %d bytes)" % (tmp, n, len(text))
     return None

@@ -124,7 +124,12 @@ class Calibration:
             sid, key.replace("_", " "), value if not also else "%d..%d" % (value, also[1])))
 
     def save(self, a):
-        problem = calib_store.save(self.cfg, self.path)
+        # Each flash erase stalls the CPU up to 1.1 s: no ticks, so no walk or pose under way.
+        # (A stand-up's servos have their goals already: it only finishes later.)
+        if self.ctl.mode in (WALK, POSE):
+            return bt_cmd.err("save refused while moving (%s): flash writes stall the ticks; send 'stop' first"
+                              % self.ctl.mode)
+        problem = calib_store.save(self.cfg, self.path, self.ctl.on_flash)
         return bt_cmd.err("save failed: " + problem) if problem else bt_cmd.ok("saved to " + self.path)
 
     def revert(self, a):

@@ -56,6 +56,7 @@ class Controller(Ticker, Walking, Safety):
         self.fault = None  # latched reason of the last fault, cleared by stand
         self.on_rate = None  # main.py re-arms the timer through this
         self.on_baud = None  # main.py switches the servo UART's bit rate through this (baud.change)
+        self.on_flash = None  # main.py: feeds the watchdog between flash erases (calib_store.save)
         self.bus_paused = False  # the baud switch owns the bus: ticks send nothing
         self._since_read = 0  # ticks since the last health read
         self.faults_reported = 0

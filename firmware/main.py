@@ -4,6 +4,7 @@ import machine
 import micropython
 
 import board
+import bt_out
 import health
 import rx28_bus
 from compat import ticks_ms, ticks_diff, sleep_ms, mem_free, unload
@@ -14,6 +15,7 @@ from robot_config import RobotConfig
 
 
 GC_RESERVE = 12288  # bytes: collect early when less is free (the worst tick allocates ~5.5 KB)
+BT_BUDGET_US = 2000  # Bluetooth bytes written per main-loop pass: a tick waits at most this long
 
 
 def load_calibration(cfg):
@@ -54,10 +56,8 @@ def attach_imu(ctl, cfg):
 
 def run():
     micropython.alloc_emergency_exception_buf(128)
-    button = machine.Pin(board.BUTTON, machine.Pin.IN, machine.Pin.PULL_DOWN)
-    if button.value():
-        print("safe mode: user button held at reset, robot not started")
-        return
+    # Safe mode is MicroPython's boot menu (the button held at reset): main.py never sees it.
+    button = machine.Pin(board.BUTTON, machine.Pin.IN, machine.Pin.PULL_DOWN)  # stop button
     leds = [machine.Pin(p, machine.Pin.OUT, value=0)
             for p in (board.LED_RUN, board.LED_WALK, board.LED_FAULT, board.LED_LINK)]
     buzzer = machine.Pin(board.BUZZER, machine.Pin.OUT, value=0)
@@ -65,11 +65,11 @@ def run():
     servo_uart = machine.UART(board.SERVO_UART, board.SERVO_BAUD, timeout=0, rxbuf=256)
     bus = rx28_bus.Bus(servo_uart, de, board.SERVO_BAUD, flush_before_release=board.SERVO_FLUSH)
     bt = machine.UART(board.BT_UART, board.BT_BAUD, timeout=0, rxbuf=256)
+    out = bt_out.BtOut(bt, board.BT_BAUD)
     beep_until = [0]
 
     def send_line(text):
-        bt.write(text)
-        bt.write(b"\r\n")
+        out.put(text)  # queued: written between ticks (the tick itself never waits on the UART)
         if text.startswith("! fault") or text.startswith("! deadman"):
             buzzer.value(1)
             beep_until[0] = ticks_ms() + 200
@@ -104,7 +104,13 @@ def run():
 
     ctl.on_rate = arm
     wdt = machine.WDT(timeout=board.WDT_MS) if board.WDT_MS else None
-    phone.boot()
+    if wdt:
+        ctl.on_flash = wdt.feed  # fed between flash erases (calib_store.save)
+    if machine.reset_cause() == machine.WDT_RESET:
+        ctl.relax()  # whatever tripped the watchdog: no stand-up until asked
+        ctl.notify("watchdog reset: robot relaxed; send 'torque on' or 'stand'")
+    else:
+        phone.boot()
     arm(cfg.tick_hz)
     rx = bytearray(64)
     rxv = memoryview(rx)
@@ -115,7 +121,9 @@ def run():
     try:
         while True:
             now = ticks_ms()
-            n = bt.readinto(rx) if bt.any() else 0
+            n = bt.any()
+            if n:  # readinto(rx) alone would wait timeout_char (2 ms or more) after the last byte
+                n = bt.readinto(rx, n if n < len(rx) else len(rx)) or 0
             if n:
                 last_rx = now
                 phone.feed(rxv[:n], now)
@@ -145,6 +153,7 @@ def run():
                 gc.collect()
                 if mem_free:
                     phone.heap_seen(mem_free(), low)
+            out.drain(BT_BUDGET_US)
             sleep_ms(2)
     except KeyboardInterrupt:
         # Ctrl-C from mpremote or the REPL: park the robot and keep the watchdog fed from

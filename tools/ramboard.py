@@ -183,6 +183,10 @@ class _UART:
         pass
 
 
+_ERR = b"err"
+_FAULT = b"! fault"
+
+
 class _PhoneUART(_UART):
     """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out."""
 
@@ -190,6 +194,8 @@ class _PhoneUART(_UART):
         self.data = b""
         self.pos = 0
         self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
+        self.col = 0   # position in the line being written
+        self.cand = 3  # prefixes it may still start with: 1 "err", 2 "! fault"
 
     def arrive(self, data):
         self.data = data
@@ -203,11 +209,26 @@ class _PhoneUART(_UART):
         return self._serve(self.data, len(self.data), buf)
 
     def write(self, text):
-        if seg >= 0 and isinstance(text, str) and (text.startswith("err") or text.startswith("! fault")):
-            SEG_ERRS[seg] += 1
+        # main.py writes its output queue in chunks (bt_out): lines are found byte by byte
+        n = len(text)
+        for i in range(n):
+            b = text[i]
+            if b == 10:
+                self.col, self.cand = 0, 3
+                continue
+            c, m = self.col, self.cand
+            if m & 1 and (c >= 3 or b != _ERR[c]):
+                m &= 2
+            if m & 2 and (c >= 7 or b != _FAULT[c]):
+                m &= 1
+            if (m & 1 and c == 2) or (m & 2 and c == 6):
+                if seg >= 0:
+                    SEG_ERRS[seg] += 1
+                m = 0
+            self.col, self.cand = c + 1, m
         if echo:
-            print(text)
-        return len(text)
+            print(bytes(text).decode(), end="")
+        return n
 
 
 
@@ -394,6 +415,14 @@ SERVOS = _ServoUART()
 
 def reset():
     raise Stop()
+
+
+PWRON_RESET = 1
+WDT_RESET = 3
+
+
+def reset_cause():
+    return PWRON_RESET
 
 
 class _MicroPython:

@@ -1,4 +1,13 @@
-"""Pin map of the STM32F4 Discovery build: UARTs, MAX485 direction pin, IMU I2C, LEDs, buzzer, button."""
+"""Pin map of the STM32F4 Discovery build: UARTs, MAX485 direction pin, IMU I2C, LEDs, buzzer, button.
+
+Header pins a student wires (MicroPython v1.27, STM32F4DISC: hardware bus pins are fixed):
+  servo bus   PC6 USART6 TX -> MAX485 DI, PC7 USART6 RX <- MAX485 RO, PC8 -> MAX485 DE + /RE
+              (PC7 is also the CS43L22 DAC's MCLK input: use a 3.3 V MAX3485/SP3485, not a 5 V MAX485)
+  Bluetooth   PA2 USART2 TX -> HC-05 RXD, PA3 USART2 RX <- HC-05 TXD
+  IMU         PB6 I2C1 SCL, PB7 I2C1 SDA (MPU-6050 / GY-521, 3.3 V); PB6 is shared with the CS43L22
+              audio DAC's SCL (address 0x4A, harmless on a bus); the DAC's SDA is PB9, unused here
+  buzzer      PE4;  LEDs PD12-PD15 (on board);  user button PA0 (on board)
+I2C2 (PB10 SCL / PB11 SDA) also works: PB10 is the MP45DT02 microphone's clock input."""
 NAME = "STM32F4DISC"
 
 SERVO_UART = 6          # USART6: TX PC6 -> MAX485 DI, RX PC7 <- MAX485 RO
@@ -7,21 +16,23 @@ SERVO_DIR_PIN = "PC8"   # MAX485 DE and /RE tied together: high = transmit
 SERVO_FLUSH = False     # stm32: UART.write() returns after the last bit left the wire
 
 BT_UART = 2             # USART2: TX PA2 -> module RXD, RX PA3 <- module TXD
-BT_BAUD = 9600          # HC-05 / HC-06 as sold
+BT_BAUD = 115200        # the HC-05 set to 115200 in AT mode (AT+UART=115200,0,0); sold at 9600
 
 LED_RUN = "PD12"        # green: firmware running (blinks once a second)
 LED_WALK = "PD13"       # orange: walking or posing
 LED_FAULT = "PD14"      # red: holding after a fault
 LED_LINK = "PD15"       # blue: a byte arrived from the phone in the last second
 BUZZER = "PE4"          # active buzzer, high = on (as in the thesis)
-BUTTON = "PA0"          # blue user button, high when pressed: stop; held at reset: safe mode
+BUTTON = "PA0"          # blue user button, high when pressed: stop (at reset: MicroPython's boot menu)
 
-IMU_I2C = 1             # I2C1: SCL PB6, SDA PB9 (shared with the CS43L22 audio DAC at 0x4A);
-                        # 2 = I2C2 on PB10/PB11; None: no IMU fitted
+IMU_I2C = 1             # hardware I2C1; 2 = I2C2 on PB10/PB11; None: no IMU fitted
+IMU_SCL = "PB6"         # fixed by the build for I2C1 (shared with the CS43L22 DAC's SCL)
+IMU_SDA = "PB7"
 IMU_ADDR = 0x68         # MPU-6050 with AD0 low (0x69 with AD0 high)
 IMU_FREQ = 400000
 
 TICK_HZ = 25
 MIN_VOLTAGE = 11.0      # V: below this the robot stops (3S LiPo; RX-28 runs on 12-18.5 V)
 MAX_TEMPERATURE = 70    # C: a servo hotter than this stops the robot
-WDT_MS = 5000           # 0 disables the watchdog
+WDT_MS = 5000           # 0 disables the watchdog; the IWDG's real timeout is 3.4-9.4 s for 5000,
+                        # and a flash write stalls up to 2 erases (2.2 s) between feeds
