@@ -159,7 +159,8 @@ def test_dry_run_changes_nothing(rig, capsys):
     assert rig.deploy("--dry-run", "--port", "/dev/ttyACM7") == 0
     out = capsys.readouterr().out
     assert rig.files() == {}
-    assert all(c[:3] == ["connect", "/dev/ttyACM7", "exec"] for c in rig.calls())  # only the read-only queries
+    # only the read-only queries, through `resume` (no soft reset: the watchdog's feeder survives)
+    assert all(c[:4] == ["connect", "/dev/ttyACM7", "resume", "exec"] for c in rig.calls())
     assert "mpy-cross" in out and "-march=armv7emsp" in out and " -O3 " in out  # no line tables: less heap
     assert "would run" in out and ":gait.mpy" in out and ":main.py" in out and "reset" in out
 

@@ -15,6 +15,10 @@ The board also keeps /.deploy.json, just the names this tool installed, so --cle
 leave firmware/ (never boot.py or files you put there yourself). Installing foo.mpy always deletes a leftover
 foo.py (and the other way round), because MicroPython imports foo.py in preference to foo.mpy.
 Note: any mpremote contact, even a --dry-run query, interrupts the program running on the board (press RESET).
+Every contact goes through `resume`: without it mpremote soft-resets the board on entering the raw REPL, which
+deletes the timer that feeds the armed watchdog (it cannot be stopped), and the board resets 3.4-9.4 s later,
+mid-copy. With `resume`, main.py's Ctrl-C handler relaxes the robot and keeps feeding it. --soft is not offered
+any more for the same reason: the final restart is always a hard reset.
 After the reset the tool waits for main.py to stand the robot up, reads its `status` (heap_free=, heap_low=)
 from the REPL, warns with the fix when the heap is below budget, and resets the board again.
 """
@@ -196,7 +200,7 @@ def plan_deploy(artifacts, board, clean=False, soft=False):
 
 def mpremote_commands(steps, base, manifest_file):
     """Turn steps into mpremote command lines: all file operations chained with '+', then the reset."""
-    chain = []
+    chain = ["resume"]  # no soft reset: the armed watchdog's feeding timer must survive the copy
     for step in steps:
         if step[0] == "cp":
             part = ["fs", "cp", str(step[1]), ":" + step[2]]
@@ -206,9 +210,9 @@ def mpremote_commands(steps, base, manifest_file):
             part = ["fs", "cp", str(manifest_file), ":" + MANIFEST]
         else:
             continue
-        chain += ["+"] * bool(chain) + part
+        chain += ["+"] * (len(chain) > 1) + part
     resets = [[*base, s[0]] for s in steps if s[0] in ("reset", "soft-reset")]
-    return ([base + chain] if chain else []) + resets
+    return ([base + chain] if len(chain) > 1 else []) + resets
 
 
 def find_sources(firmware_dir, board):
@@ -278,7 +282,8 @@ def deploy(a):
                   " or copy source with --no-compile.", file=sys.stderr)
             return 1
         cross = mpy_cross_version(mpy_cross)
-        answer = str(a.assume_mpy) if a.assume_mpy is not None else query([*base, "exec", VERSION_QUERY], a.dry_run)
+        answer = str(a.assume_mpy) if a.assume_mpy is not None else query([*base, "resume", "exec", VERSION_QUERY],
+                                                                          a.dry_run)
         if answer is not None:
             problem = check_mpy(parse_mpy_version(answer)[0], cross)
             if problem:
@@ -291,9 +296,11 @@ def deploy(a):
         if cmd:
             run(cmd, board=False)  # local only, also in a dry run: the plan needs the hashes of the .mpy files
     artifacts = {name: (local, hashlib.sha256(Path(local).read_bytes()).hexdigest()) for _, local, name in jobs}
-    answer = query([*base, "exec", HASH_QUERY], a.dry_run) or "{}"
+    answer = query([*base, "resume", "exec", HASH_QUERY], a.dry_run) or "{}"
     board = json.loads(next((ln for ln in reversed(answer.splitlines()) if ln.startswith("{")), "{}"))
-    steps = plan_deploy(artifacts, board, clean=a.clean, soft=a.soft)
+    if a.soft:
+        print("note: --soft ignored: a soft reset leaves an armed watchdog unfed; resetting the board instead")
+    steps = plan_deploy(artifacts, board, clean=a.clean)
     copies = sum(s[0] == "cp" for s in steps)
     print(f"{copies} of {len(artifacts)} file(s) changed, {sum(s[0] == 'rm' for s in steps)} to delete")
     manifest_file = build_dir / MANIFEST
@@ -351,7 +358,8 @@ def main(argv=None):
                     help="also delete files this tool installed earlier that are no longer in the firmware folder")
     ap.add_argument("--dry-run", action="store_true",
                     help="compile locally and print every command, but change nothing on the board")
-    ap.add_argument("--soft", action="store_true", help="soft-reset (restart MicroPython) instead of a hard reset")
+    ap.add_argument("--soft", action="store_true", help="ignored (a hard reset always): a soft reset leaves the"
+                                                        " armed watchdog unfed and the board resets seconds later")
     ap.add_argument("--no-heap-check", dest="heap_check", action="store_false",
                     help="don't read the firmware's heap figures after the reset")
     ap.add_argument("--settle", type=float, default=6.0, metavar="S",
