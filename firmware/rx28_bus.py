@@ -45,7 +45,7 @@ class Bus:
         self._pending = -1        # id whose reply collect() picks up, -1: none
         self._pending_n = 0
         self.held = 0             # 1 while a transaction owns the bus
-        self._later = bytearray(8)  # a broadcast the tick sent meanwhile, sent when it ends
+        self._later = bytearray(16)  # a broadcast the tick built meanwhile (not in tx: in use), sent at the end
         self._later_n = 0
         self.skipped = 0          # tick frames and reads skipped while a transaction held the bus
         self._b1 = bytearray(1)
@@ -99,8 +99,7 @@ class Bus:
         """Send, then wait for expected_id's status with nparams params -> (code, error, nparams)."""
         broadcast = expected_id == BROADCAST_ID or (n > 2 and frame[2] == BROADCAST_ID)
         if self.held:  # the tick, inside a main-loop transaction
-            if broadcast and 0 < n <= len(self._later) and n <= len(frame):
-                self._later[:n] = frame[:n]
+            if broadcast and frame is self._later:
                 self._later_n = n
                 return _NO_REPLY
             self.skipped += 1
@@ -238,6 +237,9 @@ class Bus:
     def read(self, sid, addr, count):
         """READ count bytes from addr -> result code; the bytes are in self.params, the
         servo's error byte in self.last_error."""
+        if self.held:  # tx is the transaction's under way
+            self.skipped += 1
+            return BAD_ARG
         n = build_read(self.tx, sid, addr, count)
         if not n:
             return BAD_ARG
@@ -253,10 +255,14 @@ class Bus:
         return c, (p[0] | (p[1] << 8) if c == OK or c == SERVO_ERROR else -1)
 
     def _write(self, sid, addr, data):
-        n = build_write(self.tx, sid, addr, data)
+        if self.held and sid != BROADCAST_ID:
+            self.skipped += 1
+            return BAD_ARG, 0
+        buf = self._later if self.held else self.tx  # tx is the transaction's under way
+        n = build_write(buf, sid, addr, data)
         if not n:
             return BAD_ARG, 0
-        r = self.transact(self.tx, n, sid, 0)
+        r = self.transact(buf, n, sid, 0)
         return r[0], r[1]
 
     def write_u8(self, sid, addr, value):
@@ -277,6 +283,9 @@ class Bus:
 
     def ping(self, sid):
         """PING, then READ the model number -> (code, model)."""
+        if self.held:
+            self.skipped += 1
+            return BAD_ARG, -1
         n = build_ping(self.tx, sid)
         if not n:
             return BAD_ARG, -1

@@ -109,3 +109,16 @@ def test_tick_forced_at_every_bus_call(board, setup, line, want):
         assert forced, (line, k)
         assert reply.startswith(want), (line, k, reply)
         assert r.collisions == 0 and rejected == 0, (line, k)
+
+
+def test_a_torque_off_from_a_tick_inside_a_transaction_goes_out_when_it_ends(board):
+    r = Robot(board)
+    for k in (0, 3, 10):  # the tick (a fall: torque off) at the request, in the reply wait
+        r.run("torque on")
+        r.timer.callback = lambda t: r.bus.torque_all(False)
+        reply, forced, _ = r.run("scan", force_at=k)
+        r.timer.callback = lambda t: r.ctl.tick()
+        assert forced and reply == OPS[0][2]
+        assert [s.t[24] for s in r.servos.servos.values()] == [0] * 12, k
+        assert r.collisions == 0
+        r.ctl.torque = False
