@@ -7,7 +7,9 @@ Header pins a student wires (MicroPython v1.27, STM32F4DISC: hardware bus pins a
   IMU         PB6 I2C1 SCL, PB7 I2C1 SDA (MPU-6050 / GY-521, 3.3 V); PB6 is shared with the CS43L22
               audio DAC's SCL (address 0x4A, harmless on a bus); the DAC's SDA is PB9, unused here
   buzzer      PE4;  LEDs PD12-PD15 (on board);  user button PA0 (on board)
-I2C2 (PB10 SCL / PB11 SDA) also works: PB10 is the MP45DT02 microphone's clock input."""
+I2C2 (PB10 SCL / PB11 SDA) also works: PB10 is the MP45DT02 microphone's clock input.
+The flash filesystem is FAT (a power cut while saving can lose all of it); the frozen build with
+MICROPY_VFS_LFS2=1, reformatted as littlefs once, keeps it whole (README, Flashing)."""
 NAME = "STM32F4DISC"
 
 SERVO_UART = 6          # USART6: TX PC6 -> MAX485 DI, RX PC7 <- MAX485 RO
