@@ -139,3 +139,10 @@ def test_flash_writes_stall_the_clock_without_ticks(m, tmp_path, monkeypatch):
     # no tick during a stall: 8 queued (the scheduler's depth), run back to back after the call
     e = m.flashfs.ERASE_US_MAX
     assert runs == [t0 + 2 * e] * 8 + [t0 + 3 * e] * 8 and t.dropped > 50
+
+
+def test_the_boot_menu_steps_every_600_ms_normal_safe_reformat(m):
+    menu = m.pins.boot_menu
+    assert [menu(t)[0] for t in (0, 599, 600, 1199, 1200, 1799, 1800)] == [
+        "normal", "normal", "safe", "safe", "reformat", "reformat", "normal"]
+    assert menu(700)[1] == ("PD13",) and menu(1500)[1] == ("PD12", "PD13")  # orange; green+orange

@@ -120,3 +120,15 @@ class Pin:
 
     def __repr__(self):
         return "Pin(%r)" % (self.id,)
+
+
+# The boot menu (ports/stm32/boardctrl.c): the user button held at reset steps every 600 ms
+# through these modes, showing each on LED2/LED3 (green PD12 / orange PD13); release selects.
+BOOT_MODES = (("normal", ("PD12",)), ("safe", ("PD13",)), ("reformat", ("PD12", "PD13")))
+BOOT_STEP_MS = 600
+
+
+def boot_menu(held_ms):
+    """The button released held_ms after reset -> (mode, LEDs lit): "safe" skips boot.py and
+    main.py; "reformat" erases the filesystem (every file lost) and makes a fresh one."""
+    return BOOT_MODES[(held_ms // BOOT_STEP_MS) % len(BOOT_MODES)]
