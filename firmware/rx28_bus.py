@@ -116,10 +116,10 @@ class Bus:
             self._count(res[0], res[1])
             return res
         finally:
-            self.held = 0
-            if self._later_n:
+            if self._later_n:  # still held: a tick now cannot slip its READ in before it
                 n, self._later_n = self._later_n, 0
                 self._send(self._later, n)
+            self.held = 0
 
     def _settle(self):
         """Wait out the reply to the pending request() (it is drained away: collect() says None)."""
