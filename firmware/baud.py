@@ -6,16 +6,16 @@ import rx28
 from modes import MOVING, Refused, busy
 from health import scan
 from robot_config import SERVO_RATES as RATES
-from servo_out import COMPUTE_BUDGET_US, POS_BYTES, SPEED_BYTES, health_us
+from servo_out import COMPUTE_BUDGET_US, HEALTH_RETURN_DELAY_US, POS_BYTES, SPEED_BYTES, health_us
 
 
-def budget(hz, baud, health):
+def budget(hz, baud, health, delay_us=HEALTH_RETURN_DELAY_US):
     """-> None when a tick at hz fits the servo bus at baud, else the refusal with its figures.
 
     A tick sends the goal-position frame and reads one servo's health, or, when the moving
     speeds changed, the goal+speed frame (and the read too when both fit the period)."""
     pos, both = rx28.wire_us(POS_BYTES, baud), rx28.wire_us(SPEED_BYTES, baud)
-    read = health_us(baud) if health else 0
+    read = health_us(baud, delay_us) if health else 0
     bus = pos + read if pos + read > both else both
     need = bus + COMPUTE_BUDGET_US
     period = 1000000 // hz
@@ -30,7 +30,7 @@ def budget(hz, baud, health):
 def rate_problem(ctl, hz):
     """Why the controller ctl cannot tick at hz on its bus (with what to do), or None."""
     bps = ctl.cfg.servo_baud
-    bad = budget(hz, bps, ctl.health is not None)
+    bad = budget(hz, bps, ctl.health is not None, ctl.cfg.servo_delay_us)
     if bad and bps < RATES[-1]:
         bad += "; send 'baud %d' first" % RATES[-1]
     return bad
@@ -115,7 +115,7 @@ def change(ctl, bps):
         raise Refused("no servo UART to switch")
     if ctl.mode in MOVING:
         raise busy(ctl.mode)
-    bad = budget(cfg.tick_hz, bps, ctl.health is not None)
+    bad = budget(cfg.tick_hz, bps, ctl.health is not None, cfg.servo_delay_us)
     if bad:
         raise Refused(bad + "; set a lower rate first")
     ctl.bus_paused = True  # the ticks stay off the bus while it switches

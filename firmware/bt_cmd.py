@@ -15,7 +15,8 @@ KEY_ACTIONS = {
 
 # Argument spec: (name, lo, hi, unit, whole) for a number (returned as float, or int when
 # whole), or (name, allowed) with allowed a tuple of words (returned lowercase) or of numbers
-# (returned as int); allowed None means "any command name".
+# (returned as int); allowed None means "any command name"; or (name, words, lo, hi): one of
+# the words, or else a number lo..hi (returned as float).
 _SPD = ("speed", 1, 80, "cm/s", 0)
 _ID = ("id", 1, 12, "", 1)
 _ADDR = ("value", 0, 1023, "", 1)
@@ -39,6 +40,8 @@ TABLE = (
     ("turn", 1, (("deg", -720, 720, "deg", 0), _SPD)),
     ("heading", 1, (("mode", ("hold", "free")),)),
     ("help", 0, (("command", None),)),
+    ("servo", 2, (("setting", ("id", "delay")), ("value", 0, 508, "", 1))),
+    ("battery", 1, (("cut-off", ("3s", "4s"), 9, 18),)),
 )
 MOTION = ("stop", "stand", "status", "estop", "relax", "imu")  # no arguments
 SETUP = ("calib", "teach", "capture", "save", "revert", "factory", "scan", "health")
@@ -89,6 +92,17 @@ def _num(t):
 
 
 def _arg(spec, tok):
+    if len(spec) == 4:
+        w = tok.lower()
+        if w in spec[1]:
+            return w
+        try:
+            x = _num(tok)
+        except ValueError:
+            x = None
+        if x is None or not spec[2] <= x <= spec[3]:
+            raise ValueError("%s must be %s or %s..%s V" % (spec[0], "|".join(spec[1]), spec[2], spec[3]))
+        return x
     if len(spec) == 2:
         allowed = spec[1]
         if allowed is None:

@@ -13,7 +13,11 @@ MAX_FILE_BYTES = 2048  # a valid file is about 400 bytes; anything bigger is not
 # calibration() and apply_calibration() carry its value.
 FIELDS = (("centres", N_SERVOS, True), ("directions", N_SERVOS, True),
           ("limits_min", N_SERVOS, True), ("limits_max", N_SERVOS, True),
-          ("servo_baud", 0, False))  # the servo bus rate, tried first at the next boot
+          ("servo_baud", 0, False),  # the servo bus rate, tried first at the next boot
+          ("servo_delay_us", 0, False),  # the servos' return delay (`servo delay`)
+          ("battery_dv", 0, False))  # the low-battery cut-off in 0.1 V (`battery`)
+BATTERY_DV = (90, 180)  # the cut-off's range, 0.1 V: 9.0..18.0 V
+DELAY_MAX_US = 508  # return delay register 5 (254) x 2 us
 KEYS = tuple([f[0] for f in FIELDS if f[2]])
 _DIR = 0x4000  # S_IFDIR in os.stat()[0]
 
@@ -27,7 +31,8 @@ OUT_OF_RANGE = "out of range"  # checksum fine but apply_calibration() refused i
 
 # File layout (ASCII, one line, keys in this order, newline at the end):
 #   {"format": 1, "crc32": 1234567890, "calib": {"centres": [..12..], "directions": [...],
-#    "limits_min": [...], "limits_max": [...], "servo_baud": 57600}}
+#    "limits_min": [...], "limits_max": [...], "servo_baud": 57600, "servo_delay_us": 500,
+#    "battery_dv": 140}}
 # crc32 is CRC-32 (IEEE, as zlib.crc32) of _payload_text(calib), the canonical text of the
 # "calib" object, which is exactly what save() writes for it. Every complete file ends with "}\n":
 # JSON that does not parse and lacks that ending was cut short ("partial"), otherwise "corrupt".
@@ -155,7 +160,8 @@ def calibration(cfg):
     """cfg's per-servo calibration and servo bus rate as plain data (for storage)."""
     return {"centres": list(cfg.centres), "directions": list(cfg.directions),
             "limits_min": list(cfg.limits_min), "limits_max": list(cfg.limits_max),
-            "servo_baud": cfg.servo_baud}
+            "servo_baud": cfg.servo_baud, "servo_delay_us": cfg.servo_delay_us,
+            "battery_dv": cfg.battery_dv}
 
 
 def apply_calibration(cfg, data):
@@ -174,6 +180,13 @@ def apply_calibration(cfg, data):
     bps = data.get("servo_baud", cfg.servo_baud)
     if bps not in SERVO_RATES or isinstance(bps, bool):
         return "servo_baud must be %s" % " or ".join([str(b) for b in SERVO_RATES])
+    delay = data.get("servo_delay_us", cfg.servo_delay_us)
+    if not _int(delay) or not 0 <= delay <= DELAY_MAX_US or delay & 1:
+        return "servo_delay_us must be 0..%d us in steps of 2" % DELAY_MAX_US
+    cut = data.get("battery_dv", cfg.battery_dv)
+    if not _int(cut) or not BATTERY_DV[0] <= cut <= BATTERY_DV[1]:
+        return "battery_dv must be %d..%d (a cut-off of %d.0..%d.0 V)" % (
+            BATTERY_DV + (BATTERY_DV[0] // 10, BATTERY_DV[1] // 10))
     for n in range(N_SERVOS):
         sid = cfg.servo_ids[n]
         lo, hi, c = new["limits_min"][n], new["limits_max"][n], new["centres"][n]
@@ -188,6 +201,8 @@ def apply_calibration(cfg, data):
     # The rate a file holds is where to look for the servos at boot; the live rate
     # (servo_baud) changes only when the bus really switched (main.py, `baud`).
     cfg.saved_baud = bps
+    cfg.servo_delay_us = delay
+    cfg.battery_dv = cut
     return None
 
 

@@ -3,7 +3,6 @@
 Loaded by the phone for one command and released after it (phone.ON_DEMAND): keep no state here."""
 import bt_cmd
 import calib_store
-import health
 import rx28
 from modes import POSE, TEACH, WALK
 from robot_config import N_SERVOS
@@ -136,6 +135,7 @@ class Calibration:
         if status != "saved":
             return bt_cmd.err("revert: %s (nothing changed)" % message)
         self.ctl.recalibrated(before)
+        self._settings()
         return bt_cmd.ok("reloaded the saved calibration")
 
     def factory(self, a):
@@ -147,17 +147,17 @@ class Calibration:
         if problem:
             return bt_cmd.err(problem)
         self.ctl.recalibrated(before)
+        self._settings()
         return bt_cmd.ok("built-in calibration (send save to keep it)")
 
-    def scan(self, a):
-        bad = self._still() or self._need_bus()
-        if bad:
-            return bad
-        found, missing = health.scan(self.bus.ping)
-        text = "found " + (" ".join("%d" % sid for sid, _ in found) or "none")
-        if missing:
-            text += "; missing " + " ".join("%d" % sid for sid in missing)
-        return bt_cmd.ok(text)
+    def _settings(self):
+        """The bus and the health monitor take the return delay and cut-off cfg now holds."""
+        mon = self.ctl.health
+        if mon is not None:
+            mon.set_limits(self.cfg.battery_dv / 10, mon.max_temp)
+        if self.bus is not None:
+            self.bus.return_delay_us = self.cfg.servo_delay_us
+        self.ctl.out.retime()
 
     def health(self, a):
         mon = self.ctl.health
@@ -169,7 +169,7 @@ class Calibration:
 HANDLERS = {"calib": Calibration.calib, "set": Calibration.set, "jog": Calibration.jog,
             "teach": Calibration.teach, "capture": Calibration.capture, "dir": Calibration.dir,
             "limit": Calibration.limit, "save": Calibration.save, "revert": Calibration.revert,
-            "factory": Calibration.factory, "scan": Calibration.scan, "health": Calibration.health}
+            "factory": Calibration.factory, "health": Calibration.health}
 
 
 def run(name, ctl, store_path, args):

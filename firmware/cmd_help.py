@@ -7,6 +7,8 @@ def _render(c):
     for i, s in enumerate(c[2]):
         if len(s) == 5:
             name, r = s[0], "%s..%s" % s[1:3]
+        elif len(s) == 4:
+            name, r = "", "|".join(s[1]) + "|%s..%s" % s[2:]
         elif s[1] is None:
             name, r = s[0], ""
         elif isinstance(s[1][0], str):

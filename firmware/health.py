@@ -10,7 +10,9 @@ from robot_config import N_SERVOS
 #                          and the bit is gone
 #   "overload"             overload bit (clears when the bit is gone)
 #   "input voltage error"  input voltage bit: outside the servo's own limits (clears with the bit)
-#   "battery low 10.6 V (min 11.0)"  voltage < min_voltage; clears at >= min + VOLT_HYST_DV
+#   "battery low 13.6 V (min 14.0)"  voltage < min_voltage; clears at >= min + VOLT_HYST_DV
+# A warning, once per discharge, before the cut-off: the pack below warn_dv (3.7 V a cell
+# for a cut-off at 3.5: 14.8 V for 14.0), re-armed at warn_dv + VOLT_HYST_DV (take_warning()).
 # Reported but not stopping (warnings(), report()): "angle limit", "range", "checksum",
 # "instruction" (a rejected goal or a bad packet: the next tick rewrites everything anyway).
 MISS_LIMIT = const(3)
@@ -24,6 +26,11 @@ SHUTDOWN_DEFAULT = const(0x24)  # RX-28 Alarm Shutdown (18) factory value: overh
 _NO_ERROR = (rx28.OK, rx28.SERVO_ERROR)
 _WARN_BITS = ((rx28.ERR_ANGLE, "angle limit"), (rx28.ERR_RANGE, "range"),
               (rx28.ERR_CHECKSUM, "checksum"), (rx28.ERR_INSTRUCTION, "instruction"))
+
+
+def warn_level(min_dv):
+    """The warning level for a cut-off (0.1 V): 3.7 V a cell where the cut-off is 3.5."""
+    return (min_dv * 37 + 17) // 35
 
 
 def _dv_text(dv):
@@ -67,14 +74,14 @@ class HealthMonitor:
     byte) with rx28 result codes, answered at once. Values are None until a servo answers.
     """
 
-    def __init__(self, cfg, bus, min_voltage=11.0, max_temperature=70, shutdown_mask=SHUTDOWN_DEFAULT):
+    def __init__(self, cfg, bus, min_voltage=14.0, max_temperature=70, shutdown_mask=SHUTDOWN_DEFAULT):
         self.ids = list(cfg.servo_ids)
         self.bus = None if callable(bus) else bus
         self.read = bus if callable(bus) else bus_reader(bus)
         self._asked = -1  # index of the servo whose reply the bus is holding, -1: none
         self.config_error = self.set_limits(min_voltage, max_temperature)
         if self.config_error:
-            self.set_limits(11.0, 70)
+            self.set_limits(14.0, 70)
         self.shutdown_mask = shutdown_mask if isinstance(shutdown_mask, int) else SHUTDOWN_DEFAULT
         n = len(self.ids)
         self.next = 0  # index of the servo the next poll_one() reads
@@ -89,6 +96,8 @@ class HealthMonitor:
         self._hot = [False] * n  # latched until the temperature falls through the hysteresis
         self._low = [False] * n
         self._shut = [False] * n  # saw an alarm-shutdown bit: torque limit is 0 on the servo
+        self._warned = False  # the pack went below warn_dv (re-armed above it + hysteresis)
+        self.warn_due = -1  # the reading (0.1 V) of a warning not yet sent, -1: none
 
     def set_limits(self, min_voltage, max_temperature):
         """Change the thresholds (V, C) -> None or an error string (nothing changed then)."""
@@ -98,6 +107,7 @@ class HealthMonitor:
         if not (5.0 <= min_voltage <= 25.0 and 20 <= max_temperature <= 150):
             return "min voltage must be 5..25 V and max temperature 20..150 C"
         self.min_dv = int(min_voltage * 10 + 0.5)
+        self.warn_dv = warn_level(self.min_dv)
         self.max_temp = int(max_temperature)
         return None
 
@@ -178,6 +188,12 @@ class HealthMonitor:
             self._hot[n] = True
         elif temp <= self.max_temp - TEMP_HYST_C:
             self._hot[n] = False
+        if dv < self.warn_dv:
+            if not self._warned:
+                self._warned = True
+                self.warn_due = dv
+        elif dv >= self.warn_dv + VOLT_HYST_DV:
+            self._warned = False
         if dv < self.min_dv:
             self._low[n] = True
         elif dv >= self.min_dv + VOLT_HYST_DV:
@@ -228,6 +244,28 @@ class HealthMonitor:
             for name in self._warnings(n):
                 out.append((self.ids[n], name))
         return out
+
+    def pack_dv(self):
+        """The lowest voltage the servos last reported (0.1 V), -1 before any answered."""
+        low = -1
+        for dv in self.voltage_dv:
+            if dv is not None and (low < 0 or dv < low):
+                low = dv
+        return low
+
+    def battery_text(self):
+        """The `status` fields: "battery_v=14.8 cutoff_v=14.0" (battery_v=? before a reading)."""
+        dv = self.pack_dv()
+        return " battery_v=%s cutoff_v=%s" % (_dv_text(dv) if dv >= 0 else "?", _dv_text(self.min_dv))
+
+    def take_warning(self):
+        """The low-battery warning notice due (once per discharge), or None."""
+        dv = self.warn_due
+        if dv < 0:
+            return None
+        self.warn_due = -1
+        return "warning: battery %s V, below %s V: the robot stops at %s V; charge soon" % (
+            _dv_text(dv), _dv_text(self.warn_dv), _dv_text(self.min_dv))
 
     def cleared(self):
         """True when no motion-stopping cause remains (hysteresis included)."""

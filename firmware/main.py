@@ -83,7 +83,8 @@ def run():
     cfg.servo_baud = board.SERVO_BAUD
     status, message = load_calibration(cfg)
     servos = find_servos(bus, cfg, set_servo_baud)
-    mon = health.HealthMonitor(cfg, bus, board.MIN_VOLTAGE, board.MAX_TEMPERATURE)
+    bus.return_delay_us = cfg.servo_delay_us  # as `servo delay` set them (calib.json)
+    mon = health.HealthMonitor(cfg, bus, cfg.battery_dv / 10, board.MAX_TEMPERATURE)
     ctl = Controller(cfg, bus, send_line, ticks_ms, health=mon)
     phone = Phone(ctl, send_line)
     if status != "saved":

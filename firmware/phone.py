@@ -15,9 +15,11 @@ FEED_SLICE = 15            # phone bytes handed to the reader at a time (its que
 HOLD_KEYS = {"G": (1, 0, 0.5), "I": (1, 0, -0.5), "H": (-1, 0, 0.5), "J": (-1, 0, -0.5)}
 LINE_DEADMAN = 10          # deadman of a walk from a typed line, in units of `timeout`
 # Rarely used commands: calibration.py (and calib_store.py) are loaded for each of them and
-# released after it, so their code is not on the heap while the robot walks.
+# released after it, so their code is not on the heap while the robot walks; the servo setup
+# commands likewise load servo_setup.py.
 ON_DEMAND = ("calib", "set", "jog", "teach", "capture", "dir", "limit", "save", "revert",
-             "factory", "scan", "health")
+             "factory", "health")
+SETUP = ("servo", "scan", "battery")
 
 
 def _fmt(v):
@@ -61,6 +63,9 @@ class Phone:
         self._drain_events(now_ms)
         ctl = self.ctl
         ctl.report_failure()
+        mon = ctl.health
+        if mon is not None and mon.warn_due >= 0:
+            ctl.notify(mon.take_warning())
         window = self.deadman_ms()
         if window and ctl.walking_on() and ticks_diff(now_ms, self.last_intent_ms) > window:
             ctl.stop(quick=True)
@@ -101,6 +106,8 @@ class Phone:
         try:
             if name in ON_DEMAND:
                 return self._on_demand(name, args)
+            if name in SETUP:
+                return self._setup(name, args)
             handler = HANDLERS.get(name)
             if handler is None:
                 return err("'%s' is not available in this firmware" % name)
@@ -115,6 +122,14 @@ class Phone:
             return calibration.run(name, self.ctl, self.calib_path, a)
         finally:
             unload("calibration", "calib_store")
+
+    def _setup(self, name, a):
+        """A servo setup command: loads servo_setup.py, runs it, releases it."""
+        import servo_setup
+        try:
+            return ok(servo_setup.run(name, self.ctl, self.calib_path, a))
+        finally:
+            unload("servo_setup", "calib_store")
 
     # ---- motion commands --------------------------------------------------------------
 
@@ -169,6 +184,7 @@ class Phone:
             c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
             _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
             c.steer.status_text() if c.steer is not None else "") + (
+            c.health.battery_text() if c.health is not None else "") + (
             " heap_free=%d heap_low=%d" % (self.heap_free, self.heap_low) if self.heap_free >= 0 else "") + (
             " | fault: " + fault if fault else ""))
 

@@ -62,6 +62,8 @@ class RobotConfig:
         self.tick_hz = 25
         self.servo_baud = 57600
         self.saved_baud = None  # the rate calib.json holds (calib_store.load), tried first at boot
+        self.servo_delay_us = 500  # us: the servos' return delay (register 5 x 2 us; `servo delay`)
+        self.battery_dv = 140   # low-battery cut-off, 0.1 V: a 4S LiPo at 3.5 V a cell under load
         self.walk_speed = 30.0  # cm/s, foot speed of the trajectory
         self.step_lift = 3.0    # cm, default swing height z
         self.max_reach_margin = 0.0  # cm kept off full leg extension

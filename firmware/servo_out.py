@@ -2,16 +2,16 @@
 and the bus plan of a tick with its health READ (baud.budget says which rates fit)."""
 import rx28
 
-HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us)
+HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us; `servo delay`)
 COMPUTE_BUDGET_US = 6000   # worst tick compute time assumed on the STM32F4 (the rate budget)
 READS_PER_SECOND = 2       # every servo's health is read at least this often
 POS_BYTES = rx28.sync_write_len(12, 2)    # 44: goal positions only
 SPEED_BYTES = rx28.sync_write_len(12, 4)  # 68: goal positions + moving speeds
 
 
-def health_us(baud):
+def health_us(baud, delay_us=HEALTH_RETURN_DELAY_US):
     """Bus time of one health READ: request, the servo's return delay, reply (4 bytes)."""
-    return rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
+    return rx28.wire_us(8, baud) + delay_us + rx28.wire_us(10, baud)
 
 
 class ServoOut:
@@ -41,7 +41,7 @@ class ServoOut:
         baud = cfg.servo_baud
         self.pos_us = rx28.wire_us(POS_BYTES, baud)
         self.speed_us = rx28.wire_us(SPEED_BYTES, baud)
-        self.read_us = health_us(baud)
+        self.read_us = health_us(baud, cfg.servo_delay_us)
         room = 1000000 // cfg.tick_hz - COMPUTE_BUDGET_US - self.pos_us
         self.speed_and_read = room >= self.speed_us - self.pos_us + self.read_us
         every = cfg.tick_hz // (READS_PER_SECOND * len(cfg.servo_ids))

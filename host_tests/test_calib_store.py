@@ -250,10 +250,12 @@ def test_format_takes_the_optional_servo_baud(tmp_path):
     before it (without it) stay valid."""
     calib = cs.calibration(RobotConfig())
     text = cs._file_text(calib)
-    assert text.endswith(', "limits_max": %s, "servo_baud": 57600}}\n' % cs._value_text(calib["limits_max"]))
+    assert text.endswith(', "limits_max": %s, "servo_baud": 57600, "servo_delay_us": 500, "battery_dv": 140}}\n'
+                         % cs._value_text(calib["limits_max"]))
     assert cs._check_calib(calib) is None
     old_calib = dict(calib)
-    del old_calib["servo_baud"]
+    for field in ("servo_baud", "servo_delay_us", "battery_dv"):
+        del old_calib[field]
     old = cs._file_text(old_calib)
     assert '"servo_baud"' not in old and cs._check_calib(old_calib) is None
     calib["servo_baud"] = 1.5

@@ -137,7 +137,8 @@ def test_save_revert_factory_round_trip(tmp_path):
 
 def test_scan_and_health_report_every_servo(tmp_path):
     rig = Rig(tmp_path)
-    assert rig.say("scan") == "ok found 1 2 3 4 5 6 7 8 9 10 11 12"
+    assert rig.say("scan") == "ok scan at 57600 baud (id model volts angle-limits delay): " + ", ".join(
+        "%d 28 14.8V 0-1023 500us" % sid for sid in range(1, 13))
     del rig.servos.servos[9]
     assert rig.say("scan").endswith("missing 9")
     reply = rig.say("health")
@@ -182,7 +183,7 @@ def test_an_overheating_servo_is_in_status_and_the_refusal_gives_the_live_temper
     rig.run(1.0)
     assert "! fault: servo 7 overheating 75 C, clears at 65 C or cooler; stopping, motion refused until it clears" in rig.lines
     status = rig.say("status")
-    assert " faults=1 " in status and status.endswith(" rate=25 | fault: servo 7 overheating 75 C, clears at 65 C or cooler")
+    assert " faults=1 " in status and status.endswith(" rate=25 battery_v=14.8 cutoff_v=14.0 | fault: servo 7 overheating 75 C, clears at 65 C or cooler")
     s.t[43] = 68  # cooler, but not through the 5 C hysteresis yet
     rig.run(1.0)
     assert rig.say("walk 2.5 0 0") == ("err servo 7 overheating 68 C, clears at 65 C or cooler: motion refused"
@@ -216,9 +217,9 @@ def test_scripted_servo_faults_in_the_simulator():
     script = ("walk 2.5 0 0 3 30 0\n@wait 0.3\n@servo 7 voltage 10.2\n@wait 3\nwalk 2.5 0 0 3 30 1\n"
               "@servo 7 voltage 14.8\n@wait 1\nwalk 2.5 0 0 3 30 1\n@wait done\n")
     m = Simulation(parse_script(script)).run()
-    assert ("! fault: servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V; stopping, motion refused"
+    assert ("! fault: servo 7 battery low 10.2 V (min 14.0), clears at 14.3 V; stopping, motion refused"
             " until it clears") in m["notices"]
-    assert "err servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V: motion refused until it clears" in m["replies"]
+    assert "err servo 7 battery low 10.2 V (min 14.0), clears at 14.3 V: motion refused until it clears" in m["replies"]
     assert "! servo 7 fault cleared" in m["notices"]
     assert m["replies"][-1].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycle"
 

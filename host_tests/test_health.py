@@ -143,16 +143,16 @@ def test_max_temperature_configurable():
 
 def test_low_battery_and_hysteresis():
     mon, fake = monitor()
-    fake.set(4, volts=11.0)
+    fake.set(4, volts=14.0)  # the default cut-off: a 4S pack at 3.5 V a cell
     poll_all(mon)
     assert mon.fault() is None
-    fake.set(4, volts=10.6)
+    fake.set(4, volts=13.6)
     poll_all(mon)
-    assert mon.fault() == (4, "battery low 10.6 V (min 11.0)")
-    fake.set(4, volts=11.2)
+    assert mon.fault() == (4, "battery low 13.6 V (min 14.0)")
+    fake.set(4, volts=14.2)
     poll_all(mon)
-    assert mon.fault() == (4, "battery low 11.2 V (min 11.0)")
-    fake.set(4, volts=11.3)
+    assert mon.fault() == (4, "battery low 14.2 V (min 14.0)")
+    fake.set(4, volts=14.3)
     poll_all(mon)
     assert mon.cleared()
 
@@ -163,7 +163,7 @@ def test_min_voltage_configurable_and_bad_limits():
     poll_all(mon)
     assert mon.fault() == (9, "battery low 12.4 V (min 12.5)")
     bad = HealthMonitor(RobotConfig(), FakeServos().read, min_voltage="x")
-    assert isinstance(bad.config_error, str) and bad.min_dv == 110
+    assert isinstance(bad.config_error, str) and bad.min_dv == 140
     assert mon.set_limits(40, 70) is not None and mon.min_dv == 125
 
 
@@ -381,7 +381,7 @@ def test_under_micropython():
         "out['scan'] = scan(lambda s: (rx28.OK, 28) if s != 12 else (rx28.TIMEOUT, -1))\n"
         "print(json.dumps(out))\n")
     assert res["order"] == IDS
-    assert [tuple(f) for f in res["faults"]] == [(8, "overheating 72 C"), (7, "battery low 10.6 V (min 11.0)"),
+    assert [tuple(f) for f in res["faults"]] == [(8, "overheating 72 C"), (7, "battery low 10.6 V (min 14.0)"),
                                                 (12, "not answering")]  # in servo order
     assert res["report"][IDS.index(1)] == "id 1: 14.8 V 35 C load -13 % ok"
     assert res["report"][IDS.index(8)] == "id 8: 14.8 V 72 C load +0 % overheating 72 C, torque off"

@@ -12,7 +12,7 @@ FIRMWARE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__
 
 
 def test_every_parsed_command_has_exactly_one_handler():
-    names = list(phone.HANDLERS) + list(phone.ON_DEMAND)
+    names = list(phone.HANDLERS) + list(phone.ON_DEMAND) + list(phone.SETUP)
     assert sorted(names) == sorted(c[0] for c in bt_cmd.TABLE)
     assert all(callable(h) for h in phone.HANDLERS.values())
 

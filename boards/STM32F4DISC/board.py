@@ -22,6 +22,5 @@ IMU_ADDR = 0x68         # MPU-6050 with AD0 low (0x69 with AD0 high)
 IMU_FREQ = 400000
 
 TICK_HZ = 25
-MIN_VOLTAGE = 11.0      # V: below this the robot stops (3S LiPo; RX-28 runs on 12-18.5 V)
 MAX_TEMPERATURE = 70    # C: a servo hotter than this stops the robot
 WDT_MS = 5000           # 0 disables the watchdog

@@ -36,6 +36,37 @@ def status_packet(sid, err, params=b""):
     return b"\xff\xff" + body + bytes([checksum(body)])
 
 
+COLLISION_SKEW_BITS = 3  # each further servo that shares an ID starts its reply this much later
+
+
+def collide(replies, skew=COLLISION_SKEW_BITS):
+    """What the UART decodes when several servos answer at once (they share an ID).
+
+    RS-485 contention modelled as a wired AND of the servos' bit streams (start bit 0, 8 data
+    bits LSB first, stop bit 1; the line idles at 1), each reply `skew` bits behind the one
+    before (the servos' return delays are timed by their own clocks), decoded back into bytes
+    as a UART does: a frame whose stop bit reads 0 is a framing error and is dropped."""
+    if len(replies) < 2:
+        return replies[0] if replies else b""
+    streams = []
+    for k, r in enumerate(replies):
+        bits = [1] * (k * skew)
+        for b in r:
+            bits += [0] + [(b >> i) & 1 for i in range(8)] + [1]
+        streams.append(bits)
+    n = max(len(b) for b in streams)
+    line = [min(b[i] if i < len(b) else 1 for b in streams) for i in range(n)]
+    out, i = bytearray(), 0
+    while i + 10 <= n:
+        if line[i]:
+            i += 1
+            continue
+        if line[i + 9]:
+            out.append(sum(line[i + 1 + j] << j for j in range(8)))
+        i += 10
+    return bytes(out)
+
+
 class SimServo:
     """One RX-28's control table (factory defaults) and its true calibration."""
 
@@ -99,7 +130,10 @@ class ServoBus:
     """The servo side of the RS-485 bus: feed it what the firmware writes, get the replies.
 
     The firmware believes each servo's centre is `cfg.centres`; the true centres can differ
-    by a seeded error (`zero_error` units), which is what a miscalibrated robot is."""
+    by a seeded error (`zero_error` units), which is what a miscalibrated robot is.
+    `servos` is keyed by a label (the ID each servo was made with: its joint); a servo answers
+    to the ID in its register 3, so a WRITE of its ID moves it, and servos sharing an ID (as
+    every RX-28 leaves the factory as ID 1) all answer and their replies collide (collide())."""
 
     def __init__(self, ids, centres, zero_error=0, seed=0):
         rng = random.Random(seed)
@@ -118,6 +152,13 @@ class ServoBus:
         self.on_sync = None    # callback after each SYNC WRITE
         self.on_write = None   # callback after any write (goal, speed or torque may have changed)
         self.physics = None    # sid -> (position, speed, load, moving) from a physics twin, or None
+
+    def add(self, label, sid=1, centre=512):
+        """One more servo on the bus (label: its key in `servos`), answering as ID sid."""
+        s = SimServo(sid, centre)
+        s.sid = label
+        self.servos[label] = s
+        return s
 
     def true_centres(self):
         return [self.servos[s].true_centre for s in self.ids]
@@ -200,9 +241,11 @@ class ServoBus:
             body = params[2:]
             if n == 0 or len(body) % (n + 1):
                 return None
+            heard = {}
+            for s in self._answering(BROADCAST):
+                heard.setdefault(s.t[3], []).append(s)
             for i in range(0, len(body), n + 1):
-                s = self.servos.get(body[i])
-                if s is not None and self._hear(s):
+                for s in heard.get(body[i], ()):
                     s.write(addr, body[i + 1:i + 1 + n])
             self.sync_writes += 1
             if self.on_write:
@@ -210,10 +253,8 @@ class ServoBus:
             if self.on_sync:
                 self.on_sync()
             return b""
-        targets = list(self.servos.values()) if sid == BROADCAST else (
-            [self.servos[sid]] if sid in self.servos else [])
-        targets = [s for s in targets if self._hear(s)]
-        reply = b""
+        targets = self._answering(sid)
+        replies = []
         for s in targets:
             err = s.error_bits()
             params_out = b""
@@ -245,10 +286,15 @@ class ServoBus:
             # Broadcasts never reply; a unicast replies unless status return level forbids it.
             level = s.t[16]
             if sid != BROADCAST and (inst == PING or level == 2 or (level == 1 and inst == READ)):
-                reply += status_packet(s.sid, err, params_out)
+                replies.append(status_packet(sid, err, params_out))  # the ID it answers to
         if inst in (WRITE, ACTION) and targets and self.on_write:
             self.on_write()
-        return reply
+        return collide(replies)
+
+    def _answering(self, sid):
+        """The servos that hear and execute a packet to sid (every one for a broadcast)."""
+        return [s for s in self.servos.values()
+                if (sid == BROADCAST or s.t[3] == sid) and self._hear(s)]
 
     def _hear(self, s):
         return not s.silent and (self._bps is None or hears(s.t[BAUD], self._bps))
