@@ -7,7 +7,7 @@ import textwrap
 
 import pytest
 
-from tools import flash
+from tools import flash, flash_image, flash_plan
 
 FAKE_MPREMOTE = textwrap.dedent("""\
     #!{python}
@@ -30,6 +30,10 @@ FAKE_MPREMOTE = textwrap.dedent("""\
             c = c[1:]
         if c[0] == "exec" and "last_status" in c[1]:
             print(os.environ.get("FAKE_STATUS", "None"))
+        elif c[0] == "exec" and "mem_alloc" in c[1]:  # the whole heap: a board with room for .mpy files by default
+            print(os.environ.get("FAKE_HEAP", "262144"))
+        elif c[0] == "exec" and "__import__" in c[1]:  # the frozen-module probe
+            print(os.environ.get("FAKE_FROZEN", "[]"))
         elif c[0] == "exec" and "_mpy" in c[1]:
             print(os.environ.get("FAKE_MPY", "7942"))  # 0x1f06: mpy v6.3, arch armv7emsp, as MicroPython 1.23+
         elif c[0] == "exec":  # the hash listing: CPython runs the board-side script as it is
@@ -218,3 +222,107 @@ def test_heap_budget_rules():
     assert flash.heap_warning(flash.HEAP_FREE_MIN, flash.HEAP_LOW_MIN) is None
     assert "60 KB" in flash.heap_warning(flash.HEAP_FREE_MIN - 1, 20000)
     assert "inside control ticks" in flash.heap_warning(50000, flash.HEAP_LOW_MIN - 1)
+
+
+FAKE_TOOL = """#!{python}
+import json, os, sys
+with open(os.environ["FAKE_TOOLS_LOG"], "a") as log:
+    log.write(json.dumps([os.path.basename(sys.argv[0])] + sys.argv[1:]) + "\\n")
+"""
+
+
+@pytest.fixture
+def tools_bin(tmp_path, monkeypatch):
+    """A PATH holding only the fake flashing tools named by install(...); -> (install, calls)."""
+    bin_dir, log = tmp_path / "bin", tmp_path / "tools.log"
+    bin_dir.mkdir()
+    log.write_text("")
+    monkeypatch.setenv("PATH", str(bin_dir))
+    monkeypatch.setenv("FAKE_TOOLS_LOG", str(log))
+
+    def install(*names):
+        for name in names:
+            (bin_dir / name).write_text(FAKE_TOOL.format(python=sys.executable))
+            (bin_dir / name).chmod(0o755)
+
+    return install, lambda: [json.loads(line) for line in log.read_text().splitlines()]
+
+
+def image(tmp_path, *names):
+    build = tmp_path / "build-STM32F4DISC"
+    build.mkdir(exist_ok=True)
+    for n in names:
+        (build / n).write_bytes(b"image")
+    return build
+
+
+def test_the_mpy_copy_is_refused_on_a_board_whose_heap_cannot_boot_it(rig, monkeypatch, capsys):
+    monkeypatch.setenv("FAKE_HEAP", "103744")  # the STM32F4 Discovery
+    assert rig.deploy() == 2
+    err = capsys.readouterr().err
+    assert "103744 bytes" in err and "MemoryError" in err and "--image" in err and "frozen" in err
+    assert rig.files() == {} and not any("cp" in c for c in rig.calls())  # measured before anything changed
+    monkeypatch.setenv("FAKE_HEAP", str(flash_plan.MPY_MIN_HEAP))
+    assert rig.deploy() == 0 and "gait.mpy" in rig.files()
+
+
+def test_image_with_dfu_util_then_main_py_and_the_stale_files_go(rig, tmp_path, monkeypatch, tools_bin, capsys):
+    install, tool_calls = tools_bin
+    install("dfu-util")
+    for name, text in (("gait.mpy", "old"), ("servo.py", "old"), ("board.mpy", "old"), ("mine.py", "mine"),
+                       ("main.py", "old main")):
+        (rig.board / name).write_text(text)
+    monkeypatch.setenv("FAKE_FROZEN", "['board', 'robot_config']")
+    build = image(tmp_path, "firmware.dfu", "firmware.hex")
+    assert rig.deploy("--image", str(build / "firmware.dfu")) == 0
+    assert tool_calls() == [["dfu-util", "-a", "0", "-d", "0483:df11", "-D", str(build / "firmware.dfu")]]
+    files = rig.files()
+    assert set(files) == {"main.py", "mine.py", ".deploy.json"}  # the frozen modules are no longer shadowed
+    assert files["main.py"] == FIRMWARE["main.py"].encode() and json.loads(files[".deploy.json"]) == ["main.py"]
+    assert rig.calls()[-3:] == [["reset"], ["resume", "exec", flash.STATUS_QUERY], ["reset"]]
+    assert "BOOT0" in capsys.readouterr().out
+
+
+def test_the_image_goes_with_whichever_tool_is_installed(rig, tmp_path, monkeypatch, tools_bin, capsys):
+    install, tool_calls = tools_bin
+    monkeypatch.setenv("FAKE_FROZEN", "['robot_config']")  # an image built without the pin map
+    build = image(tmp_path, "firmware.dfu", "firmware.hex")
+    assert rig.deploy("--image", str(build / "firmware.dfu")) == 1  # neither installed
+    err = capsys.readouterr().err
+    assert "neither dfu-util nor st-flash" in err and "apt-get install dfu-util" in err and "stlink-tools" in err
+    assert rig.calls() == [] and rig.files() == {}
+    install("st-flash")
+    (rig.board / "board.mpy").write_text("old")
+    assert rig.deploy("--image", str(build / "firmware.dfu")) == 0  # the .hex beside it, with st-flash
+    assert tool_calls() == [["st-flash", "--reset", "--format", "ihex", "write", str(build / "firmware.hex")]]
+    assert set(rig.files()) == {"main.py", "board.py", ".deploy.json"}  # board.py not frozen: copied as source
+
+
+def test_flash_plan_picks_images_and_tools(tmp_path):
+    have = {"st-flash": "/bin/st-flash"}
+    build = image(tmp_path, "firmware0.bin", "firmware1.bin")
+    tool, cmds = flash_image.flash_plan(build / "firmware0.bin", have.get)
+    assert tool == "st-flash" and cmds == [
+        ["/bin/st-flash", "write", str(build / "firmware0.bin"), "0x8000000"],
+        ["/bin/st-flash", "--reset", "write", str(build / "firmware1.bin"), "0x8020000"]]
+    build = image(tmp_path, "firmware.dfu", "firmware.hex")
+    assert flash_image.flash_plan(build, {"dfu-util": "dfu"}.get)[0] == "dfu-util"
+    assert flash_image.flash_plan(build, have.get)[1][0][-1] == str(build / "firmware.hex")
+    for bad in (tmp_path / "nope.dfu", tmp_path / "FIRMWARE.txt"):
+        bad.parent.mkdir(exist_ok=True)
+        if bad.suffix == ".txt":
+            bad.write_text("x")
+        with pytest.raises(ValueError):
+            flash_image.flash_plan(bad, have.get)
+
+
+def test_frozen_refuses_a_board_without_the_frozen_firmware(rig, monkeypatch, capsys):
+    monkeypatch.setenv("FAKE_FROZEN", "[]")
+    assert rig.deploy("--frozen") == 2
+    assert "no frozen firmware" in capsys.readouterr().err and rig.files() == {}
+
+
+def test_stale_files_are_module_files_only():
+    names = {"gait", "board"}
+    assert flash_image.stale_files(["gait.mpy", "gait.py", "board.mpy", "main.py", "mine.py", "gait.txt"],
+                                         names) == ["board.mpy", "gait.mpy", "gait.py"]

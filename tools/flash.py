@@ -1,7 +1,16 @@
-"""Deploy the robot firmware to a board running stock MicroPython: compile with mpy-cross, copy with mpremote.
+"""Deploy the robot firmware: flash the frozen build (--image), or copy .mpy files to a board with room for them.
 
-    python -m tools.flash                      # first board mpremote finds, compile, copy what changed, reset
+    python -m tools.flash --image build-STM32F4DISC/firmware.dfu   # the frozen build: flash, main.py, clean up, heap
+    python -m tools.flash --frozen                 # a board already running the frozen build: main.py, clean up
     python -m tools.flash --port /dev/ttyACM0 --dry-run
+    python -m tools.flash                          # the .mpy copy: refused on a board whose heap cannot boot it
+
+The frozen build (tools/flash_image.py): the image is written with dfu-util (.dfu) or st-flash (.hex, .bin),
+whichever is installed; then main.py (and board.py when the image lacks it) is copied and every module file
+on the board's filesystem that would shadow a frozen module is removed.
+
+The .mpy copy: first the board's whole heap is measured (gc.mem_free() + gc.mem_alloc()); below
+flash_plan.MPY_MIN_HEAP the tool refuses with the fix (the STM32F4 Discovery's 103,744 B cannot boot it).
 
 What lands at the board's filesystem root (/flash on the STM32F4 Discovery):
   * firmware/main.py (and boot.py, if there is one) as source: MicroPython only starts these as .py;
@@ -21,7 +30,6 @@ from the REPL, warns with the fix when the heap is below budget, and resets the 
 import argparse
 import hashlib
 import json
-import re
 import shlex
 import shutil
 import subprocess
@@ -29,50 +37,15 @@ import sys
 import time
 from pathlib import Path
 
+if __package__ in (None, ""):  # run as a script: python tools/flash.py
+    sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+from tools import flash_image  # noqa: E402
+from tools.flash_plan import (  # noqa: E402,F401 - the tool's API, as the tests and bench_ram use it
+    HASH_QUERY, HEAP, HEAP_FREE_MIN, HEAP_LOW_MIN, HEAP_SIZE_QUERY, MANIFEST, MPY_FLAGS, SOURCE_ONLY,
+    STATUS_QUERY, VERSION_QUERY, build_plan, check_mpy, find_sources, heap_warning, mp, mpremote_commands,
+    mpy_heap_problem, parse_heap, parse_mpy_cross_version, parse_mpy_version, plan_deploy)
+
 REPO = Path(__file__).resolve().parent.parent
-SOURCE_ONLY = {"main.py", "boot.py"}  # MicroPython runs these at start-up only as .py files
-MANIFEST = ".deploy.json"
-VERSION_QUERY = "import sys; print(getattr(sys.implementation, '_mpy', 0))"
-HASH_QUERY = """\
-import os, json
-try:
-    import hashlib, binascii
-except ImportError:
-    hashlib = None
-def digest(name):
-    if hashlib is None:
-        return None
-    h = hashlib.sha256()
-    with open(name, 'rb') as f:
-        while True:
-            b = f.read(512)
-            if not b:
-                break
-            h.update(b)
-    return binascii.hexlify(h.digest()).decode()
-r = {'files': {}, 'deployed': []}
-for n in os.listdir():
-    if (n[-3:] == '.py' or n[-4:] == '.mpy') and not os.stat(n)[0] & 0x4000:
-        r['files'][n] = digest(n)
-try:
-    with open('.deploy.json') as f:
-        r['deployed'] = json.load(f)
-except Exception:
-    pass
-print(json.dumps(r))
-"""
-# .mpy version -> MicroPython releases that load it, and the mpy-cross release on PyPI that emits it.
-RELEASES = {2: ("1.9-1.9.2", "1.9.2"), 3: ("1.9.3-1.10", "1.10"), 4: ("1.11", "1.11"), 5: ("1.12-1.18", "1.18")}
-# After the reset: let main.py boot and stand up, then read the status it keeps for the REPL
-# (`resume`: no soft reset, so main.py's globals are still there after mpremote's Ctrl-C).
-STATUS_QUERY = "print(globals().get('last_status'))"
-HEAP = 103744                      # bytes the STM32F4 Discovery's collector can use
-HEAP_FREE_MIN = HEAP - 60 * 1024   # free after a collection: the 60 KB kept-heap budget
-HEAP_LOW_MIN = 8 * 1024            # lowest free seen: room left for a second's garbage
-HEAP_FIX = ("fix, one of:\n"
-            "  - run the frozen build (README, Flashing: frozen build): bytecode in flash frees about 50 KB\n"
-            "  - find what grew with `make bench-ram` (heap per scenario and per tick) and trim it\n"
-            "  - make sure no leftover .py files or extra modules sit on the board (--clean)\n")
 HINT = ("hint: is the board plugged in? (On the STM32F4 Discovery MicroPython talks over the micro-USB port CN5;\n"
         "the mini-USB port is only the ST-LINK.) Is another program holding the port (Thonny, screen, minicom,\n"
         "another mpremote)? Try --port /dev/ttyACM0 (or COM5 on Windows); `mpremote connect list` shows the ports.")
@@ -81,145 +54,6 @@ HINT = ("hint: is the board plugged in? (On the STM32F4 Discovery MicroPython ta
 class BoardError(Exception):
     """mpremote exited non-zero; the message is its stderr."""
 
-
-# ---------------------------------------------------------------- pure functions (unit-tested)
-
-def parse_mpy_version(text):
-    """The board's printed sys.implementation._mpy -> (mpy version, sub-version, native arch)."""
-    numbers = re.findall(r"-?\d+", text)
-    if not numbers:
-        raise ValueError(f"unexpected answer to the version query: {text!r}")
-    value = int(numbers[-1])
-    return value & 0xFF, (value >> 8) & 3, value >> 10
-
-
-def parse_mpy_cross_version(text):
-    """`mpy-cross --version` output ("...; mpy-cross emitting mpy v6.3") -> (6, 3)."""
-    m = re.search(r"mpy v(\d+)(?:\.(\d+))?", text)
-    if not m:
-        raise ValueError(f"cannot read the .mpy version from mpy-cross --version: {text!r}")
-    return int(m.group(1)), int(m.group(2) or 0)
-
-
-def check_mpy(board, cross):
-    """None if .mpy files from mpy-cross version `cross` load on a board of .mpy version `board`, else the fix.
-
-    Only the major version matters: the sub-version (the .3 in v6.3) only concerns @native/@viper code."""
-    if board == cross[0]:
-        return None
-    if board == 0:
-        what = "does not report its .mpy version (MicroPython older than 1.12?)"
-    else:
-        what = f"runs mpy v{board}" + (f" (MicroPython {RELEASES[board][0]})" if board in RELEASES else "")
-    if board < cross[0]:
-        release = "1.19 or newer" if cross[0] == 6 else "as new as this mpy-cross"
-        fixes = [f"update the board firmware to MicroPython {release} (recommended)"]
-        if board in RELEASES:
-            fixes.append(f"use a matching compiler: pip install mpy-cross=={RELEASES[board][1]} (in a separate venv),"
-                         " then pass --mpy-cross PATH/TO/THAT/mpy-cross")
-    else:
-        fixes = ["update mpy-cross: pip install -U mpy-cross (and its pin in requirements-dev.txt)"]
-    fixes.append("copy plain source instead: add --no-compile")
-    return (f"refusing to deploy: the board {what}, but mpy-cross emits mpy v{cross[0]}.{cross[1]}, so the board"
-            " could not import the compiled files.\nFix, one of:\n" + "".join(f"  - {f}\n" for f in fixes))
-
-
-def parse_heap(text):
-    """`status` reply -> (heap_free, heap_low) in bytes, or None when it has no heap figures."""
-    m = re.search(r"heap_free=(\d+) heap_low=(\d+)", text or "")
-    return (int(m.group(1)), int(m.group(2))) if m else None
-
-
-def heap_warning(free, low):
-    """None when the board's heap is within budget, else the warning with the fix."""
-    problems = []
-    if free < HEAP_FREE_MIN:
-        problems.append(f"only {free} bytes free after a collection (the budget keeps at least {HEAP_FREE_MIN}:"
-                        f" at most 60 KB kept of {HEAP})")
-    if low < HEAP_LOW_MIN:
-        problems.append(f"the free heap fell to {low} bytes between collections (keep at least {HEAP_LOW_MIN}:"
-                        " below that the collector runs inside control ticks)")
-    if not problems:
-        return None
-    return "warning: the firmware is short of heap on this board: " + "; ".join(problems) + ".\n" + HEAP_FIX
-
-
-# -O3: no line-number tables (tracebacks on the board name the file and function, not the line):
-# about 7 % less bytecode, and on the board bytecode loaded from .mpy lives in the heap.
-MPY_FLAGS = ("-O3",)
-
-
-def counterpart(name):
-    """The other form of the same module (foo.py <-> foo.mpy); None for main.py/boot.py."""
-    if name in SOURCE_ONLY:
-        return None
-    stem, ext = name.rsplit(".", 1)
-    return f"{stem}.{'py' if ext == 'mpy' else 'mpy'}"
-
-
-def build_plan(sources, build_dir, mpy_cross, march, compile=True):
-    """[(mpy-cross argv or None, local file to copy, name on the board)], one per source file."""
-    jobs = []
-    for src in sources:
-        if not compile or src.name in SOURCE_ONLY:
-            jobs.append((None, src, src.name))
-        else:
-            out = Path(build_dir) / f"{src.stem}.mpy"
-            # -s: embed only the file name, so tracebacks read "gait.py" and the output is path-independent
-            cmd = [mpy_cross, f"-march={march}", *MPY_FLAGS, "-s", src.name, "-o", str(out), str(src)]
-            jobs.append((cmd, out, out.name))
-    return jobs
-
-
-def plan_deploy(artifacts, board, clean=False, soft=False):
-    """Steps that make the board match `artifacts` ({name on board: (local path, sha256 hex)}).
-
-    board: the HASH_QUERY answer, {"files": {name: sha256 or None}, "deployed": [names installed earlier]}.
-    Returns a list of ("cp", local, name), ("rm", name), ("manifest", names), then ("reset",) or ("soft-reset",)."""
-    files, before = board.get("files", {}), set(board.get("deployed", []))
-    steps = []
-    for name, (local, sha) in sorted(artifacts.items()):
-        if files.get(name) != sha:
-            steps.append(("cp", local, name))
-        twin = counterpart(name)
-        if twin in files and twin not in artifacts:
-            steps.append(("rm", twin))
-    if clean:
-        removed = {s[1] for s in steps if s[0] == "rm"}
-        steps += [("rm", n) for n in sorted(before - set(artifacts)) if n in files and n not in removed]
-    removed = {s[1] for s in steps if s[0] == "rm"}
-    names = sorted(n for n in before | set(artifacts) if n not in removed and (n in artifacts or n in files))
-    if names != sorted(before):
-        steps.append(("manifest", names))
-    return steps + [("soft-reset",) if soft else ("reset",)]
-
-
-def mpremote_commands(steps, base, manifest_file):
-    """Turn steps into mpremote command lines: all file operations chained with '+', then the reset."""
-    chain = []
-    for step in steps:
-        if step[0] == "cp":
-            part = ["fs", "cp", str(step[1]), ":" + step[2]]
-        elif step[0] == "rm":
-            part = ["fs", "rm", ":" + step[1]]
-        elif step[0] == "manifest":
-            part = ["fs", "cp", str(manifest_file), ":" + MANIFEST]
-        else:
-            continue
-        chain += ["+"] * bool(chain) + part
-    resets = [[*base, s[0]] for s in steps if s[0] in ("reset", "soft-reset")]
-    return ([base + chain] if chain else []) + resets
-
-
-def find_sources(firmware_dir, board):
-    """(firmware/*.py + the board's pin map if it exists, notes for the user)."""
-    sources = sorted(Path(firmware_dir).glob("*.py"))
-    pin_map = Path(firmware_dir).resolve().parent / "boards" / board / "board.py"
-    if not pin_map.is_file():
-        return sources, [f"{pin_map} does not exist yet: deploying without a pin map"]
-    if any(s.name == "board.py" for s in sources):
-        raise ValueError(f"both {firmware_dir}/board.py and {pin_map} exist; keep only one")
-    return sources + [pin_map], []
 
 
 # ---------------------------------------------------------------- running things
@@ -270,6 +104,10 @@ def deploy(a):
     if not sources:
         print(f"error: no .py files in {a.firmware_dir}", file=sys.stderr)
         return 1
+    build_dir = Path(a.build_dir).resolve()
+    build_dir.mkdir(parents=True, exist_ok=True)
+    if a.image or a.frozen:
+        return deploy_frozen(a, base, sources, build_dir)
     mpy_cross = None
     if not a.no_compile:
         mpy_cross = find_tool("mpy-cross", a.mpy_cross)
@@ -278,24 +116,70 @@ def deploy(a):
                   " or copy source with --no-compile.", file=sys.stderr)
             return 1
         cross = mpy_cross_version(mpy_cross)
-        answer = str(a.assume_mpy) if a.assume_mpy is not None else query([*base, "exec", VERSION_QUERY], a.dry_run)
+        answer = str(a.assume_mpy) if a.assume_mpy is not None else query(mp(base, "exec", VERSION_QUERY), a.dry_run)
         if answer is not None:
             problem = check_mpy(parse_mpy_version(answer)[0], cross)
             if problem:
                 print(problem, file=sys.stderr, end="")
                 return 2
-    build_dir = Path(a.build_dir).resolve()
-    build_dir.mkdir(parents=True, exist_ok=True)
+    heap = query(mp(base, "exec", HEAP_SIZE_QUERY), a.dry_run)  # measured first: nothing copied yet
+    problem = mpy_heap_problem(int(heap.split()[-1])) if heap is not None else None
+    if problem:
+        print(problem, file=sys.stderr, end="")
+        return 2
     jobs = build_plan(sources, build_dir, mpy_cross, a.march, compile=not a.no_compile)
     for cmd, _, _ in jobs:
         if cmd:
             run(cmd, board=False)  # local only, also in a dry run: the plan needs the hashes of the .mpy files
-    artifacts = {name: (local, hashlib.sha256(Path(local).read_bytes()).hexdigest()) for _, local, name in jobs}
-    answer = query([*base, "exec", HASH_QUERY], a.dry_run) or "{}"
-    board = json.loads(next((ln for ln in reversed(answer.splitlines()) if ln.startswith("{")), "{}"))
-    steps = plan_deploy(artifacts, board, clean=a.clean, soft=a.soft)
-    copies = sum(s[0] == "cp" for s in steps)
-    print(f"{copies} of {len(artifacts)} file(s) changed, {sum(s[0] == 'rm' for s in steps)} to delete")
+    board = board_files(base, a.dry_run)
+    steps = plan_deploy(artifacts([(local, name) for _, local, name in jobs]), board, clean=a.clean, soft=a.soft)
+    return apply(steps, base, build_dir, a)
+
+
+def deploy_frozen(a, base, sources, build_dir):
+    """The frozen build: flash the image (if given), then main.py (+ board.py when not frozen), stale files out."""
+    if a.image:
+        tool, cmds = flash_image.flash_plan(a.image, shutil.which)
+        print("note:", flash_image.NOTES[tool])
+        for cmd in cmds:
+            if a.dry_run:
+                print("dry run, would run: $", shlex.join(cmd))
+            else:
+                run(cmd, board=False)
+        if not a.dry_run:
+            wait_for_board(base, a.boot_wait)
+    answer = query(mp(base, "exec", flash_image.FROZEN_QUERY), a.dry_run)
+    frozen = flash_image.parse_frozen(answer) if answer is not None else set(flash_image.PROBE)
+    if "robot_config" not in frozen:
+        print("refusing: the board's MicroPython has no frozen firmware (robot_config is not frozen in it).\n"
+              "Fix: build MicroPython with boards/STM32F4DISC/manifest.py (README, Flash the frozen build) and\n"
+              "flash it: python -m tools.flash --image PATH/TO/build-STM32F4DISC/firmware.dfu\n", file=sys.stderr, end="")
+        return 2
+    keep = [s for s in sources if s.name in SOURCE_ONLY or (s.stem == "board" and "board" not in frozen)]
+    board = board_files(base, a.dry_run)
+    stale = flash_image.stale_files(board.get("files", {}), {s.stem for s in sources if s not in keep})
+    print(f"frozen build on the board{'' if 'board' in frozen else ' (without the pin map: board.py is copied)'};"
+          f" {len(stale)} stale module file(s) on its filesystem")
+    left = {"files": {n: h for n, h in board.get("files", {}).items() if n not in stale},
+            "deployed": board.get("deployed", [])}
+    steps = [("rm", n) for n in stale] + plan_deploy(artifacts([(s, s.name) for s in keep]), left, soft=a.soft)
+    return apply(steps, base, build_dir, a)
+
+
+def artifacts(pairs):
+    """[(local file, name on board)] -> {name: (local, sha256 hex)}."""
+    return {name: (local, hashlib.sha256(Path(local).read_bytes()).hexdigest()) for local, name in pairs}
+
+
+def board_files(base, dry_run):
+    """The HASH_QUERY answer: {"files": {name: sha256}, "deployed": [names]} ({} from a silent board in a dry run)."""
+    answer = query(mp(base, "exec", HASH_QUERY), dry_run) or "{}"
+    return json.loads(next((ln for ln in reversed(answer.splitlines()) if ln.startswith("{")), "{}"))
+
+
+def apply(steps, base, build_dir, a):
+    """Run the plan's mpremote commands (print them in a dry run), then the heap check."""
+    print(f"{sum(s[0] == 'cp' for s in steps)} file(s) to copy, {sum(s[0] == 'rm' for s in steps)} to delete")
     manifest_file = build_dir / MANIFEST
     for step in steps:
         if step[0] == "manifest":
@@ -311,12 +195,25 @@ def deploy(a):
     return 0
 
 
+def wait_for_board(base, seconds):
+    """After flashing: retry until MicroPython answers on the REPL (the board resets meanwhile)."""
+    print(f"waiting up to {seconds:g} s for MicroPython to answer")
+    deadline = time.monotonic() + seconds
+    while True:
+        try:
+            return run(mp(base, "exec", "print(1)"))
+        except BoardError:
+            if time.monotonic() > deadline:
+                raise
+            time.sleep(1)
+
+
 def check_heap(base, settle):
     """Read the booted firmware's heap figures from the REPL, warn when below budget, then restart it."""
     print(f"waiting {settle:g} s for the firmware to stand up, then reading its heap")
     time.sleep(settle)
     try:
-        answer = run([*base, "resume", "exec", STATUS_QUERY])
+        answer = run(mp(base, "resume", "exec", STATUS_QUERY))
     except BoardError as e:
         print(f"note: could not read the board's status ({e}); heap not checked")
         return
@@ -328,7 +225,7 @@ def check_heap(base, settle):
         problem = heap_warning(*heap)
         if problem:
             print(problem, file=sys.stderr, end="")
-    run([*base, "reset"])  # reading the status stopped the robot (Ctrl-C): start it again
+    run(mp(base, "reset"))  # reading the status stopped the robot (Ctrl-C): start it again
 
 
 def main(argv=None):
@@ -345,6 +242,13 @@ def main(argv=None):
     ap.add_argument("--march", default="armv7emsp", metavar="ARCH",
                     help="CPU for mpy-cross; only matters for @native/@viper code"
                          " (default: %(default)s, the Discovery's Cortex-M4F)")
+    ap.add_argument("--image", metavar="FILE",
+                    help="the frozen build: flash this MicroPython image (.dfu with dfu-util, .hex/.bin with st-flash;"
+                         " or the build folder holding them), then copy main.py and remove stale module files")
+    ap.add_argument("--frozen", action="store_true",
+                    help="the board already runs the frozen build: copy main.py, remove stale module files")
+    ap.add_argument("--boot-wait", type=float, default=60.0, metavar="S",
+                    help="after flashing, seconds to wait for MicroPython to answer (default: %(default)s)")
     ap.add_argument("--no-compile", action="store_true",
                     help="copy the .py source instead of .mpy (no mpy-cross needed; slower import, more RAM)")
     ap.add_argument("--clean", action="store_true",
