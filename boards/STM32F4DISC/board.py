@@ -7,7 +7,7 @@ SERVO_DIR_PIN = "PC8"   # MAX485 DE and /RE tied together: high = transmit
 SERVO_FLUSH = False     # stm32: UART.write() returns after the last bit left the wire
 
 BT_UART = 2             # USART2: TX PA2 -> module RXD, RX PA3 <- module TXD
-BT_BAUD = 9600          # HC-05 / HC-06 as sold
+BT_BAUD = 115200        # HC-05 set up with AT+UART=115200,0,0 (README); 9600 for an HC-06 as sold
 
 LED_RUN = "PD12"        # green: firmware running (blinks once a second)
 LED_WALK = "PD13"       # orange: walking or posing
