@@ -12,16 +12,7 @@ CFG = RobotConfig()
 IDS = CFG.servo_ids
 
 
-@pytest.fixture(autouse=True)
-def bus_clock(monkeypatch):
-    """The Bus waits for replies on a clock of its own (1 us per look), not on a busy machine's."""
-    t = [0]
-
-    def ticks_us():
-        t[0] += 1
-        return t[0]
-
-    monkeypatch.setattr(rx28_bus, "ticks_us", ticks_us)
+pytestmark = pytest.mark.usefixtures("bus_clock")
 
 
 def wired(servo_bps=57600, uart_bps=57600):

@@ -4,47 +4,9 @@ import os
 import pytest
 
 import calib_store
-import controller
-import health
-import machine
-import phone
 import rx28
-import rx28_bus
+from bus_rig import Rig
 from robot_config import RobotConfig
-from tools.sim.servos import ServoBus
-
-
-class Rig:
-    """Controller + real rx28_bus.Bus on the stub UART, answered by the simulated servo bus."""
-
-    def __init__(self, tmp_path, zero_error=0, seed=1, with_health=True):
-        machine.reset_stub()
-        self.cfg = RobotConfig()
-        self.servos = ServoBus(self.cfg.servo_ids, self.cfg.centres, zero_error, seed)
-        uart = machine.UART(6, 57600)
-        uart.peer = self.servos.receive
-        self.bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT), 57600)
-        self.ms = 0
-        self.lines = []
-        mon = health.HealthMonitor(self.cfg, self.bus) if with_health else None
-        self.ctl = controller.Controller(self.cfg, self.bus, self.lines.append, lambda: self.ms, health=mon)
-        self.phone = phone.Phone(self.ctl, self.lines.append, str(tmp_path / "calib.json"))
-        self.say("torque on")
-        self.run(2.7)
-
-    def say(self, text):
-        self.lines.clear()
-        self.phone.feed(text.encode() + b"\r\n", self.ms)
-        return self.lines[0] if self.lines else None
-
-    def run(self, seconds):
-        for _ in range(int(seconds * 25)):
-            self.ms += 40
-            self.ctl.tick()
-            self.phone.poll(self.ms)
-
-    def servo(self, sid):
-        return self.servos.servos[sid]
 
 
 def test_teach_then_capture_takes_the_held_pose_as_the_new_centres(tmp_path):

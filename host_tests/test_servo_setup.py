@@ -3,65 +3,19 @@ import json
 
 import pytest
 
+import bus_rig
 import calib_store
-import controller
-import health
 import machine
-import phone
 import rx28
-import rx28_bus
-import servo_setup
 from robot_config import RobotConfig
-from tools.sim.servos import ServoBus, collide, status_packet
+from tools.sim.servos import collide, status_packet
 
 
-@pytest.fixture(autouse=True)
-def bus_clock(monkeypatch):
-    """The Bus waits for replies on a clock of its own (1 us per look): 254 pings stay quick."""
-    t = [0]
-
-    def ticks_us():
-        t[0] += 1
-        return t[0]
-
-    monkeypatch.setattr(rx28_bus, "ticks_us", ticks_us)
+pytestmark = pytest.mark.usefixtures("bus_clock")
 
 
-class Rig:
-    """Phone + controller + real Bus on the stub UART, answered by simulated servos (`servos`);
-    `bench(...)`: the bus holds only the servos a builder put on it (labels -> ids)."""
-
-    def __init__(self, tmp_path, bench=None):
-        machine.reset_stub()
-        self.cfg = RobotConfig()
-        self.path = tmp_path / "calib.json"
-        self.servos = ServoBus(self.cfg.servo_ids, self.cfg.centres)
-        if bench is not None:
-            self.servos.servos.clear()
-            for label, sid in bench.items():
-                self.servos.add(label, sid).set_u16(36, 400 + 10 * len(self.servos.servos))
-        uart = machine.UART(6, 57600)
-        uart.peer = self.servos.receive
-        self.bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT), 57600)
-        self.ms = 0
-        self.lines = []
-        self.mon = health.HealthMonitor(self.cfg, self.bus)
-        self.ctl = controller.Controller(self.cfg, self.bus, self.lines.append, lambda: self.ms, health=self.mon)
-        self.phone = phone.Phone(self.ctl, self.lines.append, str(self.path))
-
-    def say(self, text):
-        self.lines.clear()
-        self.phone.feed(text.encode() + b"\r\n", self.ms)
-        return self.lines[0] if self.lines else None
-
-    def run(self, seconds):
-        for _ in range(int(seconds * 25)):
-            self.ms += 40
-            self.ctl.tick()
-            self.phone.poll(self.ms)
-
-    def ids(self):
-        return {label: s.t[3] for label, s in self.servos.servos.items()}
+def Rig(tmp_path, bench=None):  # noqa: N802 - a rig that has not stood up: setup comes first
+    return bus_rig.Rig(tmp_path, bench=bench, stand=False)
 
 
 def test_two_servos_sharing_an_id_garble_their_replies():
