@@ -326,3 +326,11 @@ def test_stale_files_are_module_files_only():
     names = {"gait", "board"}
     assert flash_image.stale_files(["gait.mpy", "gait.py", "board.mpy", "main.py", "mine.py", "gait.txt"],
                                          names) == ["board.mpy", "gait.mpy", "gait.py"]
+
+
+def test_the_board_side_queries_run_under_micropython():
+    from tools import mpvm
+    if not mpvm.available():
+        pytest.skip("MicroPython VM not installed (make setup)")
+    assert flash_image.parse_frozen(mpvm.run_or_raise(flash_image.FROZEN_QUERY)) == set()  # nothing frozen in it
+    assert int(mpvm.run_or_raise(flash_plan.HEAP_SIZE_QUERY).split()[-1]) > 0

@@ -18,7 +18,8 @@ NOTES = {
     "st-flash": "ST-LINK: mini-USB CN1 to the PC (and micro-USB CN5 for MicroPython's REPL); st-flash resets the board.",
 }
 INSTALL = {"dfu-util": "apt-get install dfu-util", "st-flash": "apt-get install stlink-tools"}
-# Asks which modules the board has frozen (only the frozen path searched where MicroPython 1.20+ names it).
+# Asks which modules the board has frozen: a fresh import (a module main.py already imported is set
+# aside, so `mpremote resume` cannot fool it) with only the frozen path searched (MicroPython 1.20+).
 PROBE = ("board", "robot_config")
 FROZEN_QUERY = """\
 import sys
@@ -28,11 +29,15 @@ if '.frozen' in p:
     sys.path.append('.frozen')
 r = []
 for n in %r:
+    m = sys.modules.pop(n, None)
     try:
         __import__(n)
         r.append(n)
     except ImportError:
         pass
+    sys.modules.pop(n, None)
+    if m is not None:
+        sys.modules[n] = m
 sys.path.clear()
 sys.path.extend(p)
 print(r)
