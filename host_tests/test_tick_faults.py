@@ -21,6 +21,10 @@ class Switch:
 
 class Monitor:
     """A health monitor that is always fine (the tick reads it once per tick)."""
+    warn_due = -1  # no battery warning due (phone.poll asks)
+
+    def battery_text(self):
+        return ""
 
     def poll_one(self):
         return 1
