@@ -4,47 +4,9 @@ import os
 import pytest
 
 import calib_store
-import controller
-import health
-import machine
-import phone
 import rx28
-import rx28_bus
+from bus_rig import Rig
 from robot_config import RobotConfig
-from tools.sim.servos import ServoBus
-
-
-class Rig:
-    """Controller + real rx28_bus.Bus on the stub UART, answered by the simulated servo bus."""
-
-    def __init__(self, tmp_path, zero_error=0, seed=1, with_health=True):
-        machine.reset_stub()
-        self.cfg = RobotConfig()
-        self.servos = ServoBus(self.cfg.servo_ids, self.cfg.centres, zero_error, seed)
-        uart = machine.UART(6, 57600)
-        uart.peer = self.servos.receive
-        self.bus = rx28_bus.Bus(uart, machine.Pin("PC8", machine.Pin.OUT), 57600)
-        self.ms = 0
-        self.lines = []
-        mon = health.HealthMonitor(self.cfg, self.bus) if with_health else None
-        self.ctl = controller.Controller(self.cfg, self.bus, self.lines.append, lambda: self.ms, health=mon)
-        self.phone = phone.Phone(self.ctl, self.lines.append, str(tmp_path / "calib.json"))
-        self.say("torque on")
-        self.run(2.7)
-
-    def say(self, text):
-        self.lines.clear()
-        self.phone.feed(text.encode() + b"\r\n", self.ms)
-        return self.lines[0] if self.lines else None
-
-    def run(self, seconds):
-        for _ in range(int(seconds * 25)):
-            self.ms += 40
-            self.ctl.tick()
-            self.phone.poll(self.ms)
-
-    def servo(self, sid):
-        return self.servos.servos[sid]
 
 
 def test_teach_then_capture_takes_the_held_pose_as_the_new_centres(tmp_path):
@@ -137,7 +99,8 @@ def test_save_revert_factory_round_trip(tmp_path):
 
 def test_scan_and_health_report_every_servo(tmp_path):
     rig = Rig(tmp_path)
-    assert rig.say("scan") == "ok found 1 2 3 4 5 6 7 8 9 10 11 12"
+    assert rig.say("scan") == "ok scan at 57600 baud (id model volts angle-limits delay): " + ", ".join(
+        "%d 28 14.8V 0-1023 500us" % sid for sid in range(1, 13))
     del rig.servos.servos[9]
     assert rig.say("scan").endswith("missing 9")
     reply = rig.say("health")
@@ -182,7 +145,7 @@ def test_an_overheating_servo_is_in_status_and_the_refusal_gives_the_live_temper
     rig.run(1.0)
     assert "! fault: servo 7 overheating 75 C, clears at 65 C or cooler; stopping, motion refused until it clears" in rig.lines
     status = rig.say("status")
-    assert " faults=1 " in status and status.endswith(" rate=25 | fault: servo 7 overheating 75 C, clears at 65 C or cooler")
+    assert " faults=1 " in status and status.endswith(" rate=25 battery_v=14.8 cutoff_v=14.0 | fault: servo 7 overheating 75 C, clears at 65 C or cooler")
     s.t[43] = 68  # cooler, but not through the 5 C hysteresis yet
     rig.run(1.0)
     assert rig.say("walk 2.5 0 0") == ("err servo 7 overheating 68 C, clears at 65 C or cooler: motion refused"
@@ -216,9 +179,9 @@ def test_scripted_servo_faults_in_the_simulator():
     script = ("walk 2.5 0 0 3 30 0\n@wait 0.3\n@servo 7 voltage 10.2\n@wait 3\nwalk 2.5 0 0 3 30 1\n"
               "@servo 7 voltage 14.8\n@wait 1\nwalk 2.5 0 0 3 30 1\n@wait done\n")
     m = Simulation(parse_script(script)).run()
-    assert ("! fault: servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V; stopping, motion refused"
+    assert ("! fault: servo 7 battery low 10.2 V (min 14.0), clears at 14.3 V; stopping, motion refused"
             " until it clears") in m["notices"]
-    assert "err servo 7 battery low 10.2 V (min 11.0), clears at 11.3 V: motion refused until it clears" in m["replies"]
+    assert "err servo 7 battery low 10.2 V (min 14.0), clears at 14.3 V: motion refused until it clears" in m["replies"]
     assert "! servo 7 fault cleared" in m["notices"]
     assert m["replies"][-1].startswith("ok walk") and m["notices"][-1] == "! walk done: 1 cycle"
 
