@@ -6,15 +6,13 @@ from robot_config import LEG_NAMES
 from servo_out import ServoOut
 from trajectory import FootTrajectories
 from compat import ticks_us, unload
-from math import ceil
 from tick import Ticker
 from modes import RELAXED, STANDUP, IDLE, WALK, POSE, HOLD, MANUAL, MOVING, Refused, busy
 from safety import Safety
 from walking import Walking, unreachable
 
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
-QUICK_STOP_SPEED = 120.0   # cm/s: a quick stop (deadman) runs the gait at least this fast...
-QUICK_STOP_MAX = 24        # ...but at most this many gait steps per tick
+QUICK_STOP_SPEED = 120.0   # cm/s: every stop finishes the step at least this fast (gait.hurry)
 RATES = (25, 50, 100)
 _ZERO_POSE = (0.0,) * 6
 
@@ -40,7 +38,10 @@ class Controller(Ticker, Walking, Safety):
         self.pose_move = poses.PoseMove(self.traj, self.home)
         self.step_home = poses.StepHome(self.traj, self.home)
         self.motion = None       # the sequencer driving the feet, or None
-        self._hurry = 1          # gait steps per tick (more during a quick stop)
+        self._hurry = 1          # gait steps per tick (the trot's clock runs faster in a stop)
+        self._ended = False      # the walk ended in a tick; plan() finishes it (trims, notice)
+        self._stopped = False    # the walk under way was stopped: no walk-end trims after it
+        self.last_cycles = 0     # cycles of the last walk that ended
         self.pending_walk = None  # walk queued behind a stop in progress
         self._walk_key = None     # the last validated walk and its foot points
         self._walk_points = None
@@ -140,15 +141,40 @@ class Controller(Ticker, Walking, Safety):
         self.continuous = False
         self.mode = IDLE
         if m is self.gait:
-            if self.steer is not None and self.steer.walk_done():
-                return  # a heading trim goes on, or it sent the notice
-            self.walk_done(m.cycles_done)
-            self._start_pending()
+            self.mode = WALK  # until plan() has seen the end (a trim may follow)
+            self._ended = True
         elif m is self.step_home:
             self.pose_move.current = [0.0] * 6
             self.notify("stance reached")
         else:
             self.notify("pose reached")
+
+    def plan(self):
+        """From the main loop, between ticks: the work a tick must not do (a walk's end: its
+        heading trims and notice, the walk queued behind it)."""
+        if self._ended:
+            self._ended = False
+            self.mode = IDLE
+            normal = not self._stopped
+            self._stopped = False
+            if not self._trimming():
+                self.last_cycles = self.gait.cycles_done
+            if self.steer is not None and self.steer.walk_done(normal):
+                self.mode = WALK if self.motion is self.gait else IDLE
+                return  # a heading trim goes on, or it sent the notice
+            self.walk_done(self.gait.cycles_done)
+            self._start_pending()
+
+    def _trimming(self):
+        st = self.steer
+        return st is not None and st.turn is not None and st.trims > 0
+
+    def walk_cycles(self):
+        """`status cycles=`: the cycles of the walk under way, or of the last one (a heading
+        trim's own cycles are not the walk's)."""
+        if self.motion is self.gait and not self._trimming():
+            return self.gait.cycles_done
+        return self.last_cycles
 
     def walk_done(self, n):
         """The walk-done notice for n cycles."""
@@ -171,18 +197,20 @@ class Controller(Ticker, Walking, Safety):
         if self.health_fault is not None:
             raise Refused("%s: motion refused until it clears" % self.fault_text())
 
-    def stop(self, quick=False):
+    def stop(self):
         """Finish the step and set the feet down, or hold a pose where it is -> what it does.
 
-        quick (the deadman): the gait runs at QUICK_STOP_SPEED or faster until the feet are down."""
+        Every stop (S, `stop`, the deadman, a fault) is quick: the step finishes at
+        QUICK_STOP_SPEED or faster, and no heading trim follows it."""
         if self.steer is not None and self.steer.turn is not None:
             self.steer.drop()  # a turn stops where it is
         self.pending_walk = None
         self.continuous = False
         if self.mode == WALK:
-            self.gait.stop()
-            if quick:
-                self._hurry = max(1, min(QUICK_STOP_MAX, int(ceil(QUICK_STOP_SPEED / self.gait.speed))))
+            self._stopped = True
+            if self.motion is self.gait:
+                self.gait.stop()
+                self._hurry = self.gait.hurry(QUICK_STOP_SPEED)
             return "stopping: finishing the step, feet down"
         if self.mode == POSE:
             self.pose_move.hold()

@@ -191,6 +191,14 @@ class PhaseGait:
         """Finish the phase, put the feet down, close the step onto the default points."""
         self.stopping = True
 
+    def hurry(self, speed):
+        """A quick stop: the step under way and the closing at `speed` at least -> the gait
+        steps to run per tick (1: each is a trajectory tick)."""
+        if speed > self.speed:
+            self.traj.hurry(speed / self.speed)
+            self.set_speed(speed)
+        return 1
+
     def _all_down(self):
         for v in self.lifted:
             if v:

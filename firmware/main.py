@@ -120,6 +120,7 @@ def run():
                 last_rx = now
                 phone.feed(rxv[:n], now)
             phone.poll(now)
+            ctl.plan()  # between ticks: walk ends, heading trims (what a tick must not do)
             if button.value() and not pressed:
                 send_line(phone.command("stop", ()))
             pressed = button.value()

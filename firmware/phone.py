@@ -63,7 +63,7 @@ class Phone:
         ctl.report_failure()
         window = self.deadman_ms()
         if window and ctl.walking_on() and ticks_diff(now_ms, self.last_intent_ms) > window:
-            ctl.stop(quick=True)
+            ctl.stop()
             ctl.notify("deadman: no command or drive key for %s s, stopping" % _fmt(window / 1000))
 
     def deadman_ms(self):
@@ -166,7 +166,7 @@ class Phone:
         fault = c.fault_text()
         return ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
             c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
-            c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
+            c.errors + self.errors, c.faults_reported, c.out.frames, c.walk_cycles(),
             _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
             c.steer.status_text() if c.steer is not None else "") + (
             " heap_free=%d heap_low=%d" % (self.heap_free, self.heap_low) if self.heap_free >= 0 else "") + (

@@ -37,6 +37,7 @@ class Safety:
         """Every foot stops where it is; no motion is running or queued."""
         self.motion = None
         self._hurry = 1
+        self._ended = self._stopped = False  # no walk end to finish, no trim
         self.pending_walk = None
         self.continuous = False
         self.traj.stop()

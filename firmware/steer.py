@@ -242,11 +242,16 @@ class Steer:
             self.turning_walk = False
         return None
 
-    def walk_done(self):
-        """The gait finished. True when this module goes on (one more trim) or sent the notice:
-        a held walk that ended off its target and a `turn` short of its own are turned in place
-        until the gyro agrees (at most MAX_TRIMS short turns)."""
+    def walk_done(self, normal):
+        """The gait finished (normal: not stopped), from the controller's plan(), between ticks.
+        True when this module goes on (one more trim) or sent the notice: a held walk that ended
+        normally off its target and a `turn` short of its own are turned in place until the
+        gyro agrees (at most MAX_TRIMS short turns). A stopped walk gets no trim."""
         g = self.ctl.gait
+        if not normal:
+            self.active = False
+            self.turn = None
+            return False
         if self.active and not self._first:
             self.target = self.hd.wrap(self.target + self._step)  # the last segment's turn
         if self.active and self.turn is None and self.ctl.pending_walk is None:

@@ -86,6 +86,19 @@ class FootTrajectories:
         ss[0], ss[1], ss[2] = move[6], move[7], move[8]
         self.left[i] = move[9]
 
+    def hurry(self, k):
+        """The moves under way take 1/k of their ticks left (rounded up; feet that shared a
+        tick count still do): a quick stop speeds up the step it finishes."""
+        for i in range(self.n):
+            n = self.left[i]
+            m = int(ceil(n / k - 1e-6))
+            if m >= n or n < 2:
+                continue
+            p, t, st = self.pos[i], self.target[i], self.step[i]
+            r = 1 / m
+            st[0], st[1], st[2] = (t[0] - p[0]) * r, (t[1] - p[1]) * r, (t[2] - p[2]) * r
+            self.left[i] = m
+
     def stop(self):
         """Freeze every foot where it is now."""
         for i in range(self.n):

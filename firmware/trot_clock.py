@@ -1,5 +1,5 @@
 """The trot's clock: stance/swing/cycle ticks, cycles and segments, the amplitude ramp, the planned stop, swing tables, the cycles that replay."""
-from math import cos, sin, pi
+from math import cos, sin, pi, ceil
 from compat import const
 from replay import PhaseReplay
 
@@ -14,6 +14,7 @@ MIN_SWING_S = 0.1           # s: the servos cannot lift and set down a foot much
 # foot clears the floor at once; it moves forward only after SWING_HOLD of the swing and is
 # over its landing point SWING_EARLY before touchdown, so a lagging foot lands where planned.
 # With the raised-cosine swing of before, 10 cycles covered 89 cm at 50 Hz and 73 at 100 Hz.
+QUICK_STOP_MAX = const(24)  # clock ticks per control tick at most in a quick stop
 SWING_HOLD = 0.27
 SWING_EARLY = 0.12
 
@@ -63,6 +64,11 @@ class TrotClock:
     def set_cycles(self, cycles):
         """End after `cycles` more cycles from now (0: trot until stopped)."""
         self.cycles = self.cycles_done + cycles if cycles else 0
+
+    def hurry(self, speed):
+        """A quick stop: the ramp-down runs as fast as a trot at `speed` would -> clock ticks
+        per control tick (the trot's foot moves are exact per clock tick)."""
+        return max(1, min(QUICK_STOP_MAX, int(ceil(speed / self.speed))))
 
     def stop(self):
         """Ramp the step down over one cycle and bring every foot home."""

@@ -84,6 +84,7 @@ class Walking:
     def _begin_walk(self, front, rear, z, speed, cycles):
         """The gait takes a validated walk from standing (the hold starts on it)."""
         self.continuous = cycles == 0
+        self._stopped = False
         self.gait.start(front, rear, z, speed, cycles)
         self.motion = self.gait
         self.mode = WALK

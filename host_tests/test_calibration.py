@@ -42,6 +42,7 @@ class Rig:
             self.ms += 40
             self.ctl.tick()
             self.phone.poll(self.ms)
+            self.ctl.plan()
 
     def servo(self, sid):
         return self.servos.servos[sid]

@@ -103,6 +103,7 @@ class Robot:
             self.now += self.period_ms
             self.ctl.tick()
             self.phone.poll(self.now)
+            self.ctl.plan()
 
     def seconds(self, s):
         self.tick(int(round(s * self.cfg.tick_hz)))

@@ -89,6 +89,7 @@ for i in range(300):
     ctl.tick()
     b = gc.mem_alloc()
     gc.enable()
+    ctl.plan()
     if i >= 50:
         heap += b - a
 print(json.dumps({"heap": heap, "active": bool(IMU) and ctl.steer.active, "mode": ctl.mode}))

@@ -31,6 +31,7 @@ def _session(script, replay_on, imu_rate_dps=None):
             if clock.ms % 40 == 0:
                 ctl.tick()
             phone.poll(clock.ms)
+            ctl.plan()
     finally:
         replay.PhaseReplay.restore = restore
     return uart.out, replies, corrected

@@ -54,6 +54,7 @@ def robot(hz, baud, feed_forward):
         for _ in range(n):
             now[0] += 1000 // hz
             ctl.tick()
+            ctl.plan()
 
     tick(int(3 * hz))  # stand up
     assert ctl.mode == "idle"

@@ -196,6 +196,7 @@ def advance(ctl, phone, clock, seconds):
         if clock.ms % period == 0:
             ctl.tick()
         phone.poll(clock.ms)
+        ctl.plan()  # as main.py's loop: after the phone's poll
 
 
 def run_scenario(name):
@@ -248,6 +249,7 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
         dt = ticks_diff(ticks_us(), t0)
         b = gc.mem_alloc()
         gc.enable()
+        ctl.plan()  # the main loop's planning between ticks (not counted here)
         if i >= warmup:
             heap += b - a
             us += dt

@@ -1,0 +1,117 @@
+"""Every stop puts the feet down within 0.6 s, the heading hold on or off; walk-end notices and the hold's start."""
+import pytest
+
+from test_controller import Robot, feet_home, frame_positions
+from tools import scenario
+
+STOP_S = 0.6
+
+
+def held_robot(hold=True):
+    """A standing robot; hold: with a drifting gyro (1 deg/s once it walks) and its bias measured."""
+    r = Robot()
+    if hold:
+        r.chip = scenario.attach_imu(r.ctl)
+        r.seconds(0.8)  # the bias at rest
+        assert r.ctl.steer.holding()
+    return r
+
+
+def last_goal_change_ms(r, since_frame):
+    """Time (ms after frame since_frame, the last one before a stop) of the last change of the servo goals."""
+    frames = r.bus.frames
+    last = since_frame
+    for i in range(since_frame + 1, len(frames)):
+        if frame_positions(frames[i]) != frame_positions(frames[i - 1]):
+            last = i
+    return (last - since_frame) * r.period_ms
+
+
+def _walk_then_stop(r, speed, how, gait):
+    if gait != "dualpod":
+        assert r.reply("gait " + gait) == "ok gait " + gait
+    r.feed(b"walk 2.5 0 4 3 %d\r\n" % speed)
+    if getattr(r, "chip", None) is not None:
+        r.chip.rate = 131
+    r.seconds(2.3)
+    if how == "deadman":
+        r.reply("timeout 0.1")  # the deadman fires at the next poll
+        r.feed(b"F")
+        r.tick(1)
+        assert not r.ctl.gait.stopping
+        r.run_until(lambda: r.ctl.gait.stopping, 2)
+        assert any(t.startswith("! deadman") for t in r.notices())
+    elif how == "S":
+        r.feed(b"F")
+        r.tick(2)
+        r.feed(b"S")
+    else:
+        assert r.reply("stop") == "ok stopping: finishing the step, feet down"
+
+
+@pytest.mark.parametrize("gait", ["dualpod", "crawl", "trot"])
+@pytest.mark.parametrize("how", ["stop", "S", "deadman"])
+@pytest.mark.parametrize("speed", [10, 30, 60])
+@pytest.mark.parametrize("hold", [False, True])
+def test_every_stop_puts_the_feet_down_within_0_6_s(gait, how, speed, hold):
+    r = held_robot(hold)
+    _walk_then_stop(r, speed, how, gait)
+    n0 = len(r.bus.frames) - 1
+    r.seconds(4)
+    assert last_goal_change_ms(r, n0) <= STOP_S * 1000
+    assert r.ctl.mode == "idle" and feet_home(r.ctl)
+    assert len([t for t in r.notices() if t.startswith("! walk done")]) == 1, r.notices()
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_the_deadman_after_a_held_key_stream_stops_the_goals_within_0_6_s(hold):
+    # issue 25.1: F every 70 ms for 3 s, then silence (the app killed)
+    r = held_robot(hold)
+    t = 0
+    for _ in range(43):
+        r.feed(b"F")
+        if hold:
+            r.chip.rate = 131
+        while t < 70:
+            r.tick(1)
+            t += r.period_ms
+        t -= 70
+    assert r.run_until(lambda: r.ctl.gait.stopping, 2)
+    n0 = len(r.bus.frames) - 1
+    r.seconds(5)
+    assert last_goal_change_ms(r, n0) <= STOP_S * 1000
+    assert r.ctl.mode == "idle" and "mode=idle" in r.reply("status")
+
+
+def test_a_key_walk_released_with_S_reports_its_cycles_with_the_hold_on():
+    # issue 25.2: `! walk done: 0 cycles` with the IMU on, and status disagreeing with it
+    counts = []
+    for hold in (False, True):
+        r = held_robot(hold)
+        for _ in range(60):  # 4.2 s of F
+            r.feed(b"F")
+            if hold:
+                r.chip.rate = 131
+            r.tick(2)
+        for _ in range(3):  # the app repeats the release too
+            r.feed(b"S")
+            r.tick(2)
+        r.seconds(3)
+        done = [t for t in r.notices() if t.startswith("! walk done")]
+        assert len(done) == 1, r.notices()
+        n = int(done[0].split()[3])
+        assert n > 0 and " cycles=%d " % n in r.reply("status")
+        counts.append(n)
+    assert counts[0] == counts[1]
+
+
+def test_a_normal_end_of_a_held_walk_still_trims_its_heading():
+    r = held_robot()
+    r.reply("walk 2.5 0 0 3 30 2")
+    r.chip.rate = 131
+    r.seconds(3.5)
+    r.chip.rate = 0
+    r.seconds(3)
+    assert r.notices() == ["! walk done: 2 cycles"]
+    assert r.ctl.steer.trims > 0  # it turned in place back onto its heading
+    assert " cycles=2 " in r.reply("status")
