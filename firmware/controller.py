@@ -42,7 +42,8 @@ class Controller(Ticker, Walking, Safety):
         self._ended = False      # the walk ended in a tick; plan() finishes it (trims, notice)
         self._stopped = False    # the walk under way was stopped: no walk-end trims after it
         self.last_cycles = 0     # cycles of the last walk that ended
-        self.pending_walk = None  # walk queued behind a stop in progress
+        self.pending_walk = None  # walk queued behind a stop in progress (or the hold's start)
+        self._hold_wait = None    # when the queued walk began to wait for the heading hold
         self._walk_key = None     # the last validated walk and its foot points
         self._walk_points = None
         self._bad_walk = (None, "")  # the last unreachable walk and why (keys repeat it)
@@ -151,7 +152,17 @@ class Controller(Ticker, Walking, Safety):
 
     def plan(self):
         """From the main loop, between ticks: the work a tick must not do (a walk's end: its
-        heading trims and notice, the walk queued behind it)."""
+        heading trims and notice, the walk queued behind it or behind the heading hold's start).
+        Never raises: a failure counts in `errors` and holds the robot, as a failed tick does."""
+        try:
+            self._plan()
+        except Exception as e:  # noqa: BLE001 - the main loop must survive anything
+            self.errors += 1
+            self._hold(type(e))
+
+    def _plan(self):
+        if self.pending_walk is not None and self.mode == IDLE and self.motion is None:
+            self._start_pending()
         if self._ended:
             self._ended = False
             self.mode = IDLE
@@ -204,7 +215,7 @@ class Controller(Ticker, Walking, Safety):
         QUICK_STOP_SPEED or faster, and no heading trim follows it."""
         if self.steer is not None and self.steer.turn is not None:
             self.steer.drop()  # a turn stops where it is
-        self.pending_walk = None
+        self.pending_walk = self._hold_wait = None
         self.continuous = False
         if self.mode == WALK:
             self._stopped = True

@@ -38,7 +38,7 @@ class Safety:
         self.motion = None
         self._hurry = 1
         self._ended = self._stopped = False  # no walk end to finish, no trim
-        self.pending_walk = None
+        self.pending_walk = self._hold_wait = None
         self.continuous = False
         self.traj.stop()
         if self.steer is not None:

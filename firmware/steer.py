@@ -69,7 +69,11 @@ class Steer:
     def engaged(self):
         return self.hd.ok and self.hd.calibrated
 
-    def _why_off(self):  # while not engaged()
+    def starting(self):
+        """The hold is on and the IMU works, but its bias at rest is not measured yet."""
+        return self.hold and self.hd.ok and not self.hd.calibrated
+
+    def why_off(self):  # while not engaged()
         return self.hd.failure or "bias not measured yet"
 
     def holding(self):
@@ -219,7 +223,7 @@ class Steer:
     def start_turn(self, deg, speed):
         """`turn DEG`: an error text, or None once the turn started."""
         if not self.engaged():
-            return needs_imu("turn", self._why_off())
+            return needs_imu("turn", self.why_off())
         hd = self.hd
         self.turn = (hd.wrap(hd.yaw + hd.units(deg)), deg, 0)
         self.trims = 0
@@ -309,7 +313,7 @@ class Steer:
             self.drop()
             return None
         if not self.engaged():
-            return needs_imu("heading hold", self._why_off())
+            return needs_imu("heading hold", self.why_off())
         self.hold = True
         return None
 
@@ -318,9 +322,12 @@ class Steer:
         hd = self.hd
         if not hd.ok:
             return ""
-        return " heading=%.1f hold=%s" % (hd.degrees(hd.yaw), "on" if self.holding() else "off")
+        return " heading=%.1f hold=%s" % (hd.degrees(hd.yaw), self._hold_word())
+
+    def _hold_word(self):
+        return "on" if self.holding() else ("starting" if self.starting() else "off")
 
     def report(self):
         """`imu`: present, bias, heading, tilt, errors, and the hold."""
         t = self.hd.report()
-        return t + (" hold=" + ("on" if self.holding() else "off") if self.hd.ok else "")
+        return t + (" hold=" + self._hold_word() if self.hd.ok else "")

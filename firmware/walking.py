@@ -2,9 +2,12 @@
 import gait
 import gaits
 import ik
-from compat import mem_free
+from compat import mem_free, ticks_diff
 from modes import IDLE, WALK, POSE, STANDUP, Refused, busy, needs_imu
 from robot_config import LEG_NAMES
+
+
+HOLD_WAIT_MS = 2000  # a walk waits this long at most for the heading hold to engage
 
 
 def unreachable(bad, also=""):
@@ -54,6 +57,8 @@ class Walking:
             self.gait.set_cycles(cycles)
         elif self.mode in (WALK, STANDUP):
             self.pending_walk = (front, rear, z, speed, cycles)
+        elif st is not None and st.starting():
+            self._wait_for_hold((front, rear, z, speed, cycles))
         else:
             self._begin_walk(front, rear, z, speed, cycles)
         self.continuous = cycles == 0
@@ -91,11 +96,33 @@ class Walking:
         if self.steer is not None:
             self.steer.begin(False)
 
+    def _wait_for_hold(self, walk):
+        """The hold is on but the IMU still measures its bias at rest: the walk waits for it
+        (at most HOLD_WAIT_MS), said once."""
+        if self.pending_walk is None or self._hold_wait is None:
+            self._hold_wait = self.clock_ms()
+            self.notify("walk waits for the heading hold (the IMU measures its bias at rest)")
+        self.pending_walk = walk
+
     def _start_pending(self):
-        if self.pending_walk is not None:
-            walk = self.pending_walk
-            self.pending_walk = None
-            self._begin_walk(*walk)  # sets `continuous` again: the deadman must cover this walk
+        """The queued walk starts, when the heading hold it waits for is ready (or too late)."""
+        walk = self.pending_walk
+        if walk is None:
+            return
+        st = self.steer
+        waited = self._hold_wait
+        if st is not None and st.starting():
+            if waited is None:
+                self._wait_for_hold(walk)
+                return
+            if ticks_diff(self.clock_ms(), waited) < HOLD_WAIT_MS:
+                return
+            self.notify("warning: heading hold not ready (%s): this walk is open loop" % st.why_off())
+        elif waited is not None:
+            self.notify("heading hold on")
+        self._hold_wait = None
+        self.pending_walk = None
+        self._begin_walk(*walk)  # sets `continuous` again: the deadman must cover this walk
 
     def walking_on(self):
         """True while a walk without a cycle count runs and is not stopping (deadman territory)."""

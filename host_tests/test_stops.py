@@ -115,3 +115,47 @@ def test_a_normal_end_of_a_held_walk_still_trims_its_heading():
     assert r.notices() == ["! walk done: 2 cycles"]
     assert r.ctl.steer.trims > 0  # it turned in place back onto its heading
     assert " cycles=2 " in r.reply("status")
+
+
+def _fresh_held_robot():
+    """Torque on with a drifting gyro attached before the stand-up: the bias is not measured yet."""
+    r = Robot(stand=False)
+    r.chip = scenario.attach_imu(r.ctl)
+    assert r.phone.command("torque", ("on",)).startswith("ok")
+    r.run_until(lambda: r.ctl.mode == "idle", 5)
+    return r
+
+
+@pytest.mark.parametrize("early", [b"walk 2.5 0 0 3 30 2\r\n", b"F"])
+def test_a_walk_sent_before_the_hold_is_ready_waits_for_it(early):
+    # issue 25.3: a walk right after `! standing` walked with the hold silently off
+    r = _fresh_held_robot()
+    assert "hold=starting" in r.reply("status") and "calibrated=no" in r.reply("imu")
+    r.feed(early)
+    r.tick(2)  # a key letter acts 50 ms late (it could start a typed word)
+    assert r.ctl.mode == "idle" and r.ctl.pending_walk is not None
+    assert r.notices()[-1] == "! walk waits for the heading hold (the IMU measures its bias at rest)"
+    r.run_until(lambda: r.ctl.mode == "walk", 2)
+    assert r.notices()[-1] == "! heading hold on"
+    assert r.ctl.steer.active and "hold=on" in r.reply("status")
+
+
+def test_a_walk_waits_for_the_hold_at_most_2_s():
+    r = _fresh_held_robot()
+    r.ctl.steer.hd.calibrated = False
+    r.ctl.steer.hd.update = lambda still: 0  # a bias that never settles
+    r.reply("walk 2.5 0 0 3 30 1")
+    r.seconds(1.9)
+    assert r.ctl.mode == "idle"
+    r.seconds(0.2)
+    assert r.ctl.mode == "walk" and not r.ctl.steer.active
+    assert r.notices()[-1] == ("! warning: heading hold not ready (bias not measured yet): this walk "
+                               "is open loop")
+
+
+def test_stop_cancels_a_walk_waiting_for_the_hold():
+    r = _fresh_held_robot()
+    r.reply("walk 2.5 0 0")
+    assert r.reply("stop") == "ok already stopped"
+    r.seconds(2)
+    assert r.ctl.mode == "idle" and r.ctl.motion is None
