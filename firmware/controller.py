@@ -5,7 +5,8 @@ import poses
 from robot_config import LEG_NAMES
 from servo_out import ServoOut
 from trajectory import FootTrajectories
-from compat import ticks_us, unload
+from array import array
+from compat import ticks_us, ticks_diff, unload
 from tick import Ticker
 from modes import RELAXED, STANDUP, IDLE, WALK, POSE, HOLD, MANUAL, MOVING, Refused, busy
 from safety import Safety
@@ -14,6 +15,7 @@ from walking import Walking, unreachable
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
 QUICK_STOP_SPEED = 120.0   # cm/s: every stop finishes the step at least this fast (gait.hurry)
 RATES = (25, 50, 100)
+PLAN_LEAD_MS = 8  # the main loop plans the next tick this long before it is due (or later)
 _ZERO_POSE = (0.0,) * 6
 
 
@@ -48,7 +50,12 @@ class Controller(Ticker, Walking, Safety):
         self._walk_points = None
         self._bad_walk = (None, "")  # the last unreachable walk and why (keys repeat it)
         self.out = ServoOut(cfg, bus)
-        self.units = self.out.units  # servo values, written by the IK (and by move_servo)
+        self.units = self.out.units  # servo values the tick sends (and move_servo sets)
+        self._next = array("H", range(12))  # the next tick's, written by plan() (IK, replay)
+        self._moved = 0          # legs whose values plan() wrote into _next
+        self._planned = False    # plan() prepared the next tick
+        self._skip = False       # ... and that tick sends nothing (a freeze, the bus paused)
+        self.late = 0            # ticks that found no plan: the servos held their values
         self.speed = cfg.walk_speed
         self.continuous = False  # the walk runs until stopped (the phone's deadman covers it)
         self.mode = RELAXED
@@ -68,35 +75,22 @@ class Controller(Ticker, Walking, Safety):
         self.no_imu = ("none", "imu none")
         self.solve_all()
 
-    # ---- the control tick -------------------------------------------------------------
+    # ---- the control tick: it plays what plan() prepared ------------------------------
 
     def _step(self):
-        if self.bus_paused:  # the baud switch owns the servo bus
+        if self._planned:
+            self._planned = False
+            m, nxt, units = self._moved, self._next, self.units
+            if m:
+                for i in range(12):
+                    if m & (1 << (i // 3)):
+                        units[i] = nxt[i]
+            if self._skip:
+                return
+        elif not self.bus_paused and self.torque:
+            self.late += 1  # no plan in time: the servos hold their last values
+        if self.bus_paused or not self.torque:  # the baud switch owns the servo bus
             return
-        if self.steer is not None:
-            self.steer.tick()  # the IMU's reading (falls, failures); the hold corrects the walk
-        if not self.torque:
-            return
-        moved = 0
-        for _ in range(self._hurry):  # a quick stop runs several gait steps per tick
-            motion = self.motion
-            if motion is not None and not motion.update():
-                self._motion_finished()
-            moved |= self.traj.advance()
-        if moved:
-            pos, units, kin = self.traj.pos, self.units, self.kin
-            rp = self.gait.replay if self.motion is self.gait else None
-            if rp is not None and self._hurry > 1:
-                rp.off()  # several gait steps in one tick: not the recorded ticks
-            if rp is None or not rp.restore(units, moved):
-                for leg in range(4):
-                    if moved & (1 << leg):
-                        code = kin.solve(leg, pos[leg][0], pos[leg][1], pos[leg][2], units)
-                        if code:
-                            self._freeze("leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code]))
-                            return
-                if rp is not None:
-                    rp.store(units, moved)
         # Slow servos while standing up, and while frozen in the middle of it.
         speed = STANDUP_SERVO_SPEED if self.slow else 0
         if self.mode == STANDUP:
@@ -117,6 +111,57 @@ class Controller(Ticker, Walking, Safety):
                 self._check_health()
             else:
                 self._since_read += 1
+
+    # ---- the planner: the main loop, between ticks --------------------------------------
+
+    def plan(self, now=None):
+        """From the main loop, between ticks: finish a walk that ended (heading trims, notice,
+        the walk queued behind it or behind the hold's start), and once the next tick is at
+        most PLAN_LEAD_MS away (now=None: it is due), its servo values: the IMU's reading and
+        the hold's correction, the gait, the trajectory, the IK (or the phase's replay).
+        Never raises: a failure counts in `errors` and holds the robot, as a failed tick does."""
+        try:
+            self._finish()
+            if not self._planned and (now is None or self._last_tick_ms is None or ticks_diff(
+                    now, self._last_tick_ms) >= 1000 // self.cfg.tick_hz - PLAN_LEAD_MS):
+                self._plan_tick()
+        except Exception as e:  # noqa: BLE001 - the main loop must survive anything
+            self.errors += 1
+            self._hold(type(e))
+
+    def _plan_tick(self):
+        """The next tick's servo values into self._next (the legs that move: self._moved)."""
+        self._moved = 0
+        self._skip = self.bus_paused
+        self._planned = True
+        if self.bus_paused:  # the baud switch owns the servo bus
+            return
+        if self.steer is not None:
+            self.steer.tick()  # the IMU's reading (falls, failures); the hold corrects the walk
+        if not self.torque:
+            return
+        moved = 0
+        for _ in range(self._hurry):  # a quick stop of the trot runs its clock faster
+            motion = self.motion
+            if motion is not None and not motion.update():
+                self._motion_finished()
+            moved |= self.traj.advance()
+        if moved:
+            pos, units, kin = self.traj.pos, self._next, self.kin
+            rp = self.gait.replay if self.motion is self.gait else None
+            if rp is not None and self._hurry > 1:
+                rp.off()  # several gait steps in one tick: not the recorded ticks
+            if rp is None or not rp.restore(units, moved):
+                for leg in range(4):
+                    if moved & (1 << leg):
+                        code = kin.solve(leg, pos[leg][0], pos[leg][1], pos[leg][2], units)
+                        if code:
+                            self._freeze("leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code]))
+                            self._skip = True  # that tick sends nothing
+                            return
+                if rp is not None:
+                    rp.store(units, moved)
+        self._moved = moved
 
     def solve_all(self):
         """Servo values for the current foot points (boot, after calibration changes)
@@ -150,17 +195,8 @@ class Controller(Ticker, Walking, Safety):
         else:
             self.notify("pose reached")
 
-    def plan(self):
-        """From the main loop, between ticks: the work a tick must not do (a walk's end: its
-        heading trims and notice, the walk queued behind it or behind the heading hold's start).
-        Never raises: a failure counts in `errors` and holds the robot, as a failed tick does."""
-        try:
-            self._plan()
-        except Exception as e:  # noqa: BLE001 - the main loop must survive anything
-            self.errors += 1
-            self._hold(type(e))
-
-    def _plan(self):
+    def _finish(self):
+        """A walk that ended in a tick: its heading trims or its notice, then the queued walk."""
         if self.pending_walk is not None and self.mode == IDLE and self.motion is None:
             self._start_pending()
         if self._ended:

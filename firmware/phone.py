@@ -164,8 +164,8 @@ class Phone:
     def status(self, a):
         c = self.ctl
         fault = c.fault_text()
-        return ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
-            c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
+        return ok("mode=%s gait=%s ticks=%d overruns=%d late=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
+            c.mode, c.gait.name, c.ticks, c.overruns, c.late, c.worst_tick_us, c.out.bus_us,
             c.errors + self.errors, c.faults_reported, c.out.frames, c.walk_cycles(),
             _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
             c.steer.status_text() if c.steer is not None else "") + (

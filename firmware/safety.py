@@ -38,6 +38,7 @@ class Safety:
         self.motion = None
         self._hurry = 1
         self._ended = self._stopped = False  # no walk end to finish, no trim
+        self._moved = 0  # nothing planned is played
         self.pending_walk = self._hold_wait = None
         self.continuous = False
         self.traj.stop()
@@ -109,6 +110,7 @@ class Safety:
             raise Refused("servo %d: %d is outside its limits %d..%d" % (self.cfg.servo_ids[n], value, lo, hi))
         self.motion = None
         self.mode = MANUAL
+        self._moved = 0  # a planned tick does not overwrite it
         self.units[n] = value
 
     def recalibrated(self, before, torque_on=False):

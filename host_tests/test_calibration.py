@@ -40,9 +40,9 @@ class Rig:
     def run(self, seconds):
         for _ in range(int(seconds * 25)):
             self.ms += 40
+            self.ctl.plan()
             self.ctl.tick()
             self.phone.poll(self.ms)
-            self.ctl.plan()
 
     def servo(self, sid):
         return self.servos.servos[sid]

@@ -101,9 +101,9 @@ class Robot:
     def tick(self, n=1):
         for _ in range(n):
             self.now += self.period_ms
+            self.ctl.plan()  # the main loop plans the tick that falls due
             self.ctl.tick()
             self.phone.poll(self.now)
-            self.ctl.plan()
 
     def seconds(self, s):
         self.tick(int(round(s * self.cfg.tick_hz)))

@@ -180,9 +180,9 @@ def _run(ctl, phone, clock, chip, seconds, rate_dps=0.0, accel=UP):
             chip.update(w, accel)
         clock.ms += 10
         if clock.ms % period == 0:
+            ctl.plan()
             ctl.tick()
         phone.poll(clock.ms)
-        ctl.plan()
 
 
 def test_hold_steers_against_a_measured_drift_within_its_bound():

@@ -86,10 +86,10 @@ for i in range(300):
     gc.collect()
     gc.disable()
     a = gc.mem_alloc()
+    ctl.plan()  # the tick and the planning before it
     ctl.tick()
     b = gc.mem_alloc()
     gc.enable()
-    ctl.plan()
     if i >= 50:
         heap += b - a
 print(json.dumps({"heap": heap, "active": bool(IMU) and ctl.steer.active, "mode": ctl.mode}))

@@ -29,9 +29,9 @@ def _session(script, replay_on, imu_rate_dps=None):
                 corrected += ctl.steer.c != 0.0
             clock.ms += 10
             if clock.ms % 40 == 0:
+                ctl.plan()
                 ctl.tick()
             phone.poll(clock.ms)
-            ctl.plan()
     finally:
         replay.PhaseReplay.restore = restore
     return uart.out, replies, corrected

@@ -53,8 +53,8 @@ def robot(hz, baud, feed_forward):
     def tick(n):
         for _ in range(n):
             now[0] += 1000 // hz
-            ctl.tick()
             ctl.plan()
+            ctl.tick()
 
     tick(int(3 * hz))  # stand up
     assert ctl.mode == "idle"

@@ -194,9 +194,9 @@ def advance(ctl, phone, clock, seconds):
     while clock.ms < end:
         clock.ms += 10 if period >= 10 else period
         if clock.ms % period == 0:
+            ctl.plan()  # main.py's loop plans the tick in its last ms before it falls due
             ctl.tick()
         phone.poll(clock.ms)
-        ctl.plan()  # as main.py's loop: after the phone's poll
 
 
 def run_scenario(name):
@@ -233,6 +233,7 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
     period = 1000 // hz
     sent = 0
     heap = 0
+    plan_heap = 0
     us = 0
     for i in range(warmup + ticks):
         if commands and ctl.mode == "idle":
@@ -244,14 +245,17 @@ def bench_tick(name, hz=25, ticks=250, warmup=100):
         gc.collect()
         gc.disable()
         a = gc.mem_alloc()
+        ctl.plan()  # the main loop's planning before the tick, counted apart
+        p = gc.mem_alloc()
         t0 = ticks_us()
         ctl.tick()
         dt = ticks_diff(ticks_us(), t0)
         b = gc.mem_alloc()
         gc.enable()
-        ctl.plan()  # the main loop's planning between ticks (not counted here)
         if i >= warmup:
-            heap += b - a
+            heap += b - p
+            plan_heap += p - a
             us += dt
-    return {"heap_bytes_per_tick": heap / ticks, "vm_us_per_tick": us / ticks,
+    return {"heap_bytes_per_tick": heap / ticks, "plan_heap_bytes_per_tick": plan_heap / ticks,
+            "vm_us_per_tick": us / ticks,
             "mode": ctl.mode, "errors": ctl.errors, "frames": uart.count}
