@@ -130,12 +130,16 @@ class Controller(Ticker, Walking, Safety):
             self._hold(type(e))
 
     def _plan_tick(self):
-        """The next tick's servo values into self._next (the legs that move: self._moved)."""
+        """The next tick's servo values into self._next (the legs that move: self._moved).
+        _planned is set last: a tick that interrupts this (the soft timer runs at any bytecode
+        boundary) finds no plan, holds the servo values and counts it (late)."""
         self._moved = 0
         self._skip = self.bus_paused
+        if not self.bus_paused:  # (else the baud switch owns the servo bus)
+            self._move()
         self._planned = True
-        if self.bus_paused:  # the baud switch owns the servo bus
-            return
+
+    def _move(self):
         if self.steer is not None:
             self.steer.tick()  # the IMU's reading (falls, failures); the hold corrects the walk
         if not self.torque:
