@@ -38,15 +38,13 @@ def distance(p, q):
     return sqrt(d0 * d0 + d1 * d1 + d2 * d2)
 
 
-def _lerp(a, b, f):
-    return [a[k] + (b[k] - a[k]) * f for k in range(3)]
-
-
 def check_segment(kin, leg, a, b, samples=8):
     """Reason code of the first unreachable point on the segment a -> b (ends included)."""
+    a0, a1, a2 = a[0], a[1], a[2]
+    d0, d1, d2 = b[0] - a0, b[1] - a1, b[2] - a2
     for i in range(samples + 1):
-        p = _lerp(a, b, i / samples)
-        code = kin.check_point(leg, p[0], p[1], p[2])
+        f = i / samples  # each point as a + (b - a) f, no list: every float is a heap object
+        code = kin.check_point(leg, a0 + d0 * f, a1 + d1 * f, a2 + d2 * f)
         if code:
             return code
     return 0

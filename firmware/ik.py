@@ -74,6 +74,7 @@ class LegKinematics:
             self.offset.append(cfg.centres[n] - g * a0 + 0.5)
         self._build_knee_tables()
         self.ang = [0.0, 0.0, 0.0]
+        self._scratch = [0] * 12  # check_point's servo values, never read
         self._horiz = [[None] * 11 for _ in range(4)]
         self._vert = [[None] * 3 for _ in range(4)]
         self.lo = list(cfg.limits_min)
@@ -241,5 +242,4 @@ class LegKinematics:
 
     def check_point(self, leg, x, y, z):
         """Reason code for a foot target without touching any state (command validation)."""
-        scratch = [0] * 12
-        return self.solve(leg, x, y, z, scratch)
+        return self.solve(leg, x, y, z, self._scratch)
