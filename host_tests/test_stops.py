@@ -159,3 +159,29 @@ def test_stop_cancels_a_walk_waiting_for_the_hold():
     assert r.reply("stop") == "ok already stopped"
     r.seconds(2)
     assert r.ctl.mode == "idle" and r.ctl.motion is None
+
+
+def _twin_stop_s(script, imu):
+    """The MuJoCo twin with its MPU-6050 (or none) runs script -> (seconds from the deadman
+    notice to the last change of the servo goals, the notices after it)."""
+    from tools.sim.runner import Simulation, parse_script
+    sim = Simulation(parse_script(script), physics="mujoco", imu="mpu6050" if imu else "none", seed=1)
+    sim.run()
+    t0 = next(t for t, text in sim.notices if text.startswith("! deadman"))
+    last = t0
+    for a, b in zip(sim.samples, sim.samples[1:]):
+        if b["units"] != a["units"]:
+            last = b["t"]
+    return last - t0, [text for t, text in sim.notices if t >= t0]
+
+
+@pytest.mark.parametrize("speed_key,imu", [("1", True), ("5", True), ("q", True), ("5", False)])
+def test_in_the_twin_the_deadman_after_a_key_stream_stops_the_goals_within_0_6_s(speed_key, imu):
+    # issue 25.1's repro as the phone sends it: F every 70 ms for 3 s, then silence (the app
+    # killed), at key speed 10.5, 32.5 and 60 cm/s; with the hold on the goals kept changing
+    # 0.8-3.7 s after the deadman (its walk-end trims)
+    script = "@wait 1\n@key %s\n" % speed_key + "@key F\n@wait 0.07\n" * 43 + "@wait 4\n"
+    dt, notices = _twin_stop_s(script, imu)
+    assert dt <= STOP_S, (dt, notices)
+    assert len(notices) == 2 and notices[1].startswith("! walk done: "), notices
+    assert notices[1] != "! walk done: 0 cycles"
