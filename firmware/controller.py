@@ -1,4 +1,4 @@
-"""Motion controller: the control tick (gait -> trajectory -> IK -> one SYNC WRITE), stop/stand/pose, rate."""
+"""Motion controller: the planner (gait -> trajectory -> IK, between ticks), the tick that plays it (one SYNC WRITE), stop/stand/pose, rate."""
 import gaits
 import ik
 import poses
@@ -20,7 +20,8 @@ _ZERO_POSE = (0.0,) * 6
 
 
 class Controller(Ticker, Walking, Safety):
-    """The robot's motion, free of hardware and of the phone: main.py's timer calls tick();
+    """The robot's motion, free of hardware and of the phone: main.py's loop calls plan(now)
+    (the next tick's servo values, a walk's end), its timer calls tick() (plays them);
     commands come through the public methods (here, walking.Walking's walk requests and
     safety.Safety's torque, estop and faults), which raise Refused or return a short
     description of what they did. Notices ("! ...") go out through send_line(str)."""

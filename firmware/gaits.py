@@ -7,6 +7,8 @@ controller uses nothing else of it:
   update() -> bool                         once per tick before the trajectory advances;
                                            False once the walk has ended with every foot home
   stop()                                   finish the step, set the feet down, close onto home
+  hurry(speed) -> int                      after stop(): finish at `speed` at least (every stop
+                                           is quick); -> gait steps to run per tick
   set_maneuver(front, rear, lift, speed), set_speed(speed), set_cycles(cycles)
                                            re-aim, retime or re-count a walk under way
   segment_due() -> bool                    this tick's update() starts a segment: a phase

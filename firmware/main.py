@@ -13,7 +13,8 @@ from phone import Phone
 from robot_config import RobotConfig
 
 
-GC_RESERVE = 12288  # bytes: collect early when less is free (the worst tick allocates ~5.5 KB)
+GC_RESERVE = 12288  # bytes: collect early when less is free (a tick allocates 32 B, a tick's plan
+                    # up to ~6 KB; a command or a walk-end trim more, collecting as it goes)
 
 
 def load_calibration(cfg):
