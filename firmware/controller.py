@@ -49,7 +49,7 @@ class Controller(Ticker, Walking, Safety):
         self._hold_wait = None    # when the queued walk began to wait for the heading hold
         self._walk_key = None     # the last validated walk and its foot points
         self._walk_points = None
-        self._bad_walk = (None, "")  # the last unreachable walk and why (keys repeat it)
+        self._checked = {}        # walk -> None (reachable) or why not (walking.CHECKED_WALKS)
         self.out = ServoOut(cfg, bus)
         self.units = self.out.units  # servo values the tick sends (and move_servo sets)
         self._next = array("H", range(12))  # the next tick's, written by plan() (IK, replay)

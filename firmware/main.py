@@ -121,7 +121,7 @@ def run():
                 last_rx = now
                 phone.feed(rxv[:n], now)
             phone.poll(now)
-            ctl.plan(now)  # the next tick's servo values, walk ends, trims: never in a tick
+            ctl.plan(ticks_ms())  # the next tick's servo values, walk ends, trims: never in a tick
             if button.value() and not pressed:
                 send_line(phone.command("stop", ()))
             pressed = button.value()

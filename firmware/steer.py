@@ -9,6 +9,7 @@ import heading
 from compat import const
 from math import sqrt
 from modes import IDLE, RELAXED, needs_imu
+from walking import remember
 
 BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
 KP = 0.8          # share of the heading error the correction turns away over one cycle
@@ -59,6 +60,7 @@ class Steer:
         self._d2 = 0.0        # gait.spread() of the walk as asked
         self._v = self._vs = self._vnext = 0.0  # speed as asked, as set, after a re-aim's segment
         self._key = None      # the walk whose correction bound was measured
+        self._bounds = {}     # walk -> its correction bound (the last CHECKED_WALKS walks)
         self._first = True
         # Gaits keep the points they were given (the trot until each foot's next stance):
         # corrections rotate through three sets instead of overwriting the one in use.
@@ -102,7 +104,11 @@ class Steer:
             key = (x, y, w, z, self.ctl.kin.version)
             if key != self._key:
                 self._key = key
-                self.bound = gait.turn_envelope(self.ctl.kin, self.ctl.home, x, y, w, z, BOUND)
+                b = self._bounds.get(key)
+                if b is None:  # twice a walk's reach check: kept, as the walk's (walking.py)
+                    b = gait.turn_envelope(self.ctl.kin, self.ctl.home, x, y, w, z, BOUND)
+                    remember(self._bounds, key, b)
+                self.bound = b
                 self._d2 = gait.spread(*gait.walk_points(self.ctl.home, x, y, w))
 
     def speed_asked(self):

@@ -8,6 +8,15 @@ from robot_config import LEG_NAMES
 
 
 HOLD_WAIT_MS = 2000  # a walk waits this long at most for the heading hold to engage
+CHECKED_WALKS = 8    # walks whose reach check is kept (the drive keys have 8 directions)
+_UNCHECKED = ()      # (not None, not a string: a walk not checked yet)
+
+
+def remember(cache, key, value):
+    """cache[key] = value, the cache emptied first when it holds CHECKED_WALKS entries."""
+    if len(cache) >= CHECKED_WALKS:
+        cache.clear()
+    cache[key] = value
 
 
 def unreachable(bad, also=""):
@@ -33,17 +42,22 @@ class Walking:
         same = key == self._walk_key
         if same:
             front, rear = self._walk_points
-        elif key == self._bad_walk[0]:
-            raise Refused(self._bad_walk[1])  # a new instance: a re-raised one grows its traceback
         else:
+            # The keys' directions come back: each walk's reach (about 10 M instructions and
+            # 110 KB of float garbage on the board) is checked once, not at every change.
+            why = self._checked.get(key, _UNCHECKED)
+            if why is not None and why is not _UNCHECKED:
+                raise Refused(why)  # a new instance: a re-raised one grows its traceback
             front, rear = gait.walk_points(self.home, x, y, w)
-            bad = gait.check_walk(self.kin, self.home, front, rear, z)
-            if bad:
-                s = self._reach(x, y, w, z)
-                e = unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
-                    _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
-                self._bad_walk = (key, str(e))
-                raise e
+            if why is _UNCHECKED:
+                bad = gait.check_walk(self.kin, self.home, front, rear, z)
+                if bad:
+                    s = self._reach(x, y, w, z)
+                    e = unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
+                        _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
+                    remember(self._checked, key, str(e))
+                    raise e
+                remember(self._checked, key, None)
             self._walk_key, self._walk_points = key, (front, rear)
         st = self.steer
         if st is not None:

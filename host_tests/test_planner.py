@@ -58,3 +58,25 @@ def test_plan_is_made_in_the_last_ms_before_the_tick_and_once():
     pos = [list(p) for p in ctl.traj.pos]
     ctl.plan(last + 36)  # planned already: nothing moves on
     assert [list(p) for p in ctl.traj.pos] == pos
+
+
+def test_a_walk_coming_back_is_not_checked_again(monkeypatch):
+    # the drive keys' directions repeat: each walk's reach check (and the hold's correction
+    # bound, two more) runs once, not at every change of key
+    import gait
+    from test_stops import held_robot
+    calls = []
+    check = gait.check_walk
+    monkeypatch.setattr(gait, "check_walk", lambda *a: calls.append(1) or check(*a))
+    r = held_robot()
+    for keys in ("FLFL", "RFLR"):
+        n = len(calls)
+        for k in keys:
+            r.feed(k.encode())
+            r.tick(3)
+        if keys == "FLFL":
+            assert len(calls) - n >= 2 * 3  # F and L checked: each walk and its bound's two
+            first = len(calls) - n
+        else:
+            assert len(calls) - n == first // 2  # only R is new
+    assert r.ctl.mode == "walk" and r.ctl.steer.active
