@@ -246,8 +246,9 @@ class Simulation:
 
     # ---- the script ---------------------------------------------------------------------
 
-    def _moving(self):
-        return self.ctl is not None and self.ctl.mode in MOVING_MODES
+    def _moving(self):  # a walk queued (behind the heading hold's start) moves soon
+        c = self.ctl
+        return c is not None and (c.mode in MOVING_MODES or c.pending_walk is not None)
 
     def _start_wait(self, name, now_ms):
         """`@wait done` / `@wait ! TEXT`: until that notice comes for the line before it."""
