@@ -9,6 +9,7 @@ import heading
 from compat import const
 from math import sqrt
 from modes import IDLE, RELAXED, needs_imu
+from walking import remember
 
 BOUND = 4.0       # deg per step: the most the hold adds to (or takes from) a walk's turn
 KP = 0.8          # share of the heading error the correction turns away over one cycle
@@ -59,6 +60,7 @@ class Steer:
         self._d2 = 0.0        # gait.spread() of the walk as asked
         self._v = self._vs = self._vnext = 0.0  # speed as asked, as set, after a re-aim's segment
         self._key = None      # the walk whose correction bound was measured
+        self._bounds = {}     # walk -> its correction bound (the last CHECKED_WALKS walks)
         self._first = True
         # Gaits keep the points they were given (the trot until each foot's next stance):
         # corrections rotate through three sets instead of overwriting the one in use.
@@ -69,7 +71,11 @@ class Steer:
     def engaged(self):
         return self.hd.ok and self.hd.calibrated
 
-    def _why_off(self):  # while not engaged()
+    def starting(self):
+        """The hold is on and the IMU works, but its bias at rest is not measured yet."""
+        return self.hold and self.hd.ok and not self.hd.calibrated
+
+    def why_off(self):  # while not engaged()
         return self.hd.failure or "bias not measured yet"
 
     def holding(self):
@@ -98,7 +104,11 @@ class Steer:
             key = (x, y, w, z, self.ctl.kin.version)
             if key != self._key:
                 self._key = key
-                self.bound = gait.turn_envelope(self.ctl.kin, self.ctl.home, x, y, w, z, BOUND)
+                b = self._bounds.get(key)
+                if b is None:  # twice a walk's reach check: kept, as the walk's (walking.py)
+                    b = gait.turn_envelope(self.ctl.kin, self.ctl.home, x, y, w, z, BOUND)
+                    remember(self._bounds, key, b)
+                self.bound = b
                 self._d2 = gait.spread(*gait.walk_points(self.ctl.home, x, y, w))
 
     def speed_asked(self):
@@ -219,7 +229,7 @@ class Steer:
     def start_turn(self, deg, speed):
         """`turn DEG`: an error text, or None once the turn started."""
         if not self.engaged():
-            return needs_imu("turn", self._why_off())
+            return needs_imu("turn", self.why_off())
         hd = self.hd
         self.turn = (hd.wrap(hd.yaw + hd.units(deg)), deg, 0)
         self.trims = 0
@@ -242,11 +252,16 @@ class Steer:
             self.turning_walk = False
         return None
 
-    def walk_done(self):
-        """The gait finished. True when this module goes on (one more trim) or sent the notice:
-        a held walk that ended off its target and a `turn` short of its own are turned in place
-        until the gyro agrees (at most MAX_TRIMS short turns)."""
+    def walk_done(self, normal):
+        """The gait finished (normal: not stopped), from the controller's plan(), between ticks.
+        True when this module goes on (one more trim) or sent the notice: a held walk that ended
+        normally off its target and a `turn` short of its own are turned in place until the
+        gyro agrees (at most MAX_TRIMS short turns). A stopped walk gets no trim."""
         g = self.ctl.gait
+        if not normal:
+            self.active = False
+            self.turn = None
+            return False
         if self.active and not self._first:
             self.target = self.hd.wrap(self.target + self._step)  # the last segment's turn
         if self.active and self.turn is None and self.ctl.pending_walk is None:
@@ -304,7 +319,7 @@ class Steer:
             self.drop()
             return None
         if not self.engaged():
-            return needs_imu("heading hold", self._why_off())
+            return needs_imu("heading hold", self.why_off())
         self.hold = True
         return None
 
@@ -313,9 +328,12 @@ class Steer:
         hd = self.hd
         if not hd.ok:
             return ""
-        return " heading=%.1f hold=%s" % (hd.degrees(hd.yaw), "on" if self.holding() else "off")
+        return " heading=%.1f hold=%s" % (hd.degrees(hd.yaw), self._hold_word())
+
+    def _hold_word(self):
+        return "on" if self.holding() else ("starting" if self.starting() else "off")
 
     def report(self):
         """`imu`: present, bias, heading, tilt, errors, and the hold."""
         t = self.hd.report()
-        return t + (" hold=" + ("on" if self.holding() else "off") if self.hd.ok else "")
+        return t + (" hold=" + self._hold_word() if self.hd.ok else "")

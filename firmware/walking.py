@@ -2,9 +2,21 @@
 import gait
 import gaits
 import ik
-from compat import mem_free
+from compat import mem_free, ticks_diff
 from modes import IDLE, WALK, POSE, STANDUP, Refused, busy, needs_imu
 from robot_config import LEG_NAMES
+
+
+HOLD_WAIT_MS = 2000  # a walk waits this long at most for the heading hold to engage
+CHECKED_WALKS = 8    # walks whose reach check is kept (the drive keys have 8 directions)
+_UNCHECKED = ()      # (not None, not a string: a walk not checked yet)
+
+
+def remember(cache, key, value):
+    """cache[key] = value, the cache emptied first when it holds CHECKED_WALKS entries."""
+    if len(cache) >= CHECKED_WALKS:
+        cache.clear()
+    cache[key] = value
 
 
 def unreachable(bad, also=""):
@@ -30,17 +42,22 @@ class Walking:
         same = key == self._walk_key
         if same:
             front, rear = self._walk_points
-        elif key == self._bad_walk[0]:
-            raise Refused(self._bad_walk[1])  # a new instance: a re-raised one grows its traceback
         else:
+            # The keys' directions come back: each walk's reach (about 10 M instructions and
+            # 110 KB of float garbage on the board) is checked once, not at every change.
+            why = self._checked.get(key, _UNCHECKED)
+            if why is not None and why is not _UNCHECKED:
+                raise Refused(why)  # a new instance: a re-raised one grows its traceback
             front, rear = gait.walk_points(self.home, x, y, w)
-            bad = gait.check_walk(self.kin, self.home, front, rear, z)
-            if bad:
-                s = self._reach(x, y, w, z)
-                e = unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
-                    _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
-                self._bad_walk = (key, str(e))
-                raise e
+            if why is _UNCHECKED:
+                bad = gait.check_walk(self.kin, self.home, front, rear, z)
+                if bad:
+                    s = self._reach(x, y, w, z)
+                    e = unreachable(bad, "; this way it reaches x=%g y=%g w=%g at lift %g" % (
+                        _toward0(s * x), _toward0(s * y), _toward0(s * w), z))
+                    remember(self._checked, key, str(e))
+                    raise e
+                remember(self._checked, key, None)
             self._walk_key, self._walk_points = key, (front, rear)
         st = self.steer
         if st is not None:
@@ -54,6 +71,8 @@ class Walking:
             self.gait.set_cycles(cycles)
         elif self.mode in (WALK, STANDUP):
             self.pending_walk = (front, rear, z, speed, cycles)
+        elif st is not None and st.starting():
+            self._wait_for_hold((front, rear, z, speed, cycles))
         else:
             self._begin_walk(front, rear, z, speed, cycles)
         self.continuous = cycles == 0
@@ -84,17 +103,40 @@ class Walking:
     def _begin_walk(self, front, rear, z, speed, cycles):
         """The gait takes a validated walk from standing (the hold starts on it)."""
         self.continuous = cycles == 0
+        self._stopped = False
         self.gait.start(front, rear, z, speed, cycles)
         self.motion = self.gait
         self.mode = WALK
         if self.steer is not None:
             self.steer.begin(False)
 
+    def _wait_for_hold(self, walk):
+        """The hold is on but the IMU still measures its bias at rest: the walk waits for it
+        (at most HOLD_WAIT_MS), said once."""
+        if self.pending_walk is None or self._hold_wait is None:
+            self._hold_wait = self.clock_ms()
+            self.notify("walk waits for the heading hold (the IMU measures its bias at rest)")
+        self.pending_walk = walk
+
     def _start_pending(self):
-        if self.pending_walk is not None:
-            walk = self.pending_walk
-            self.pending_walk = None
-            self._begin_walk(*walk)  # sets `continuous` again: the deadman must cover this walk
+        """The queued walk starts, when the heading hold it waits for is ready (or too late)."""
+        walk = self.pending_walk
+        if walk is None:
+            return
+        st = self.steer
+        waited = self._hold_wait
+        if st is not None and st.starting():
+            if waited is None:
+                self._wait_for_hold(walk)
+                return
+            if ticks_diff(self.clock_ms(), waited) < HOLD_WAIT_MS:
+                return
+            self.notify("warning: heading hold not ready (%s): this walk is open loop" % st.why_off())
+        elif waited is not None:
+            self.notify("heading hold on")
+        self._hold_wait = None
+        self.pending_walk = None
+        self._begin_walk(*walk)  # sets `continuous` again: the deadman must cover this walk
 
     def walking_on(self):
         """True while a walk without a cycle count runs and is not stopping (deadman territory)."""

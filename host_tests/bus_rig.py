@@ -41,6 +41,7 @@ class Rig:
     def run(self, seconds):
         for _ in range(int(seconds * 25)):
             self.ms += 40
+            self.ctl.plan(self.ms)
             self.ctl.tick()
             self.phone.poll(self.ms)
 
