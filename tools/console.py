@@ -2,17 +2,17 @@
 import argparse
 import os
 import select
-import shutil
-import socket
 import sys
 import threading
 import time
 
-from tools.console_text import (KEY_NAMES, KEYMAP, LEAVE, KeyRepeat, live_line, parse_status,
-                                split_keys, wrap_reply)
+from tools.console_link import LinkError, SerialPort, TcpPort, open_port
+from tools.console_screen import PROMPT, Screen
+from tools.console_text import KEY_NAMES, KEYMAP, LEAVE, KeyRepeat, live_line, parse_status, split_keys
+
+__all__ = ["Console", "LinkError", "PROMPT", "Screen", "SerialPort", "TcpPort", "main", "open_port"]
 
 EOL = b"\r\n"
-PROMPT = "> "
 LIVE_PERIOD_S = 1.0    # `status` poll period of the live line
 HISTORY = os.path.expanduser("~/.quadruped_console_history")
 HELP = """console commands (anything else goes to the robot as typed):
@@ -21,146 +21,6 @@ HELP = """console commands (anything else goes to the robot as typed):
           (shifted) are sent as they are, Esc or Enter leaves key mode
   :live   toggle the live status line (a `status` poll every second)
   :quit   leave (or Ctrl-D)"""
-
-
-# ---- the link -----------------------------------------------------------------------------
-
-class LinkError(Exception):
-    """Nothing to talk to: the message says what and what to do."""
-
-
-class TcpPort:
-    """The twin's Bluetooth UART served by `python -m tools.sim --tcp PORT`."""
-
-    def __init__(self, address, wait=0.0):
-        host, _, port = address.rpartition(":")
-        host = host or "127.0.0.1"
-        deadline = time.monotonic() + wait
-        while True:
-            try:
-                self.sock = socket.create_connection((host, int(port)), timeout=2.0)
-                break
-            except OSError as e:
-                if time.monotonic() >= deadline:
-                    raise LinkError("nothing is listening on %s:%s (%s); start the twin with "
-                                    "`python -m tools.sim --tcp %s`" % (
-                                        host, port, e.strerror or e, port)) from None
-                time.sleep(0.1)
-        self.sock.settimeout(0.1)
-
-    def write(self, data):
-        self.sock.sendall(data)
-
-    def read(self):
-        """Bytes received (b'' if none yet); None once the other end closed."""
-        try:
-            data = self.sock.recv(4096)
-        except socket.timeout:
-            return b""
-        except OSError:
-            return None
-        return data or None
-
-    def close(self):
-        self.sock.close()
-
-
-class SerialPort:
-    """A real board: the Bluetooth module's serial port (e.g. /dev/rfcomm0, COM5)."""
-
-    def __init__(self, device, baud):
-        import serial  # pyserial, only needed for a real board
-        try:
-            self.ser = serial.Serial(device, baud, timeout=0.1)
-        except (serial.SerialException, OSError) as e:
-            raise LinkError("cannot open %s: %s" % (device, e)) from None
-
-    def write(self, data):
-        self.ser.write(data)
-
-    def read(self):
-        return self.ser.read(256)
-
-    def close(self):
-        self.ser.close()
-
-
-def open_port(args):
-    if args.tcp:
-        return TcpPort(args.tcp, args.connect_wait)
-    return SerialPort(args.serial, args.baud)
-
-
-# ---- the terminal ---------------------------------------------------------------------------
-
-def _readline_state():
-    """(the line being typed, how far the cursor is from its end) while input() waits."""
-    try:
-        import ctypes
-        import readline
-        buf = readline.get_line_buffer()
-        point = ctypes.c_int.in_dll(ctypes.CDLL(readline.__file__), "rl_point").value
-        return buf, max(0, len(buf) - point)
-    except (ImportError, OSError, ValueError):
-        return "", 0
-
-
-class Screen:
-    """Prints reply lines above the line being typed (and the live line in the terminal's
-    last row, outside the scrolling region). Plain lines when not on a terminal."""
-
-    def __init__(self, out, tty, wrap):
-        self.out, self.tty, self.wrap = out, tty, wrap
-        self.lock = threading.RLock()
-        self.footer = None  # None: the prompt of readline; else the key-mode line
-        self.reading = False
-        self.live = None
-        self.rows = 0
-
-    def width(self):
-        return max(40, shutil.get_terminal_size().columns - 1)
-
-    def show(self, line, wrap=True):
-        """Print one line from the robot (wrapped if long), or the console's own text (wrap=False)."""
-        lines = wrap_reply(line, self.width()) if self.wrap and wrap else line.split("\n")
-        with self.lock:
-            if self.tty and self.reading:
-                self.out.write("\r\x1b[K")
-            self.out.write("".join(s + "\n" for s in lines))
-            self._redraw_footer()
-            self.out.flush()
-
-    def _redraw_footer(self):
-        if not (self.tty and self.reading):
-            return
-        if self.footer is not None:
-            self.out.write("\r\x1b[K" + self.footer)
-            return
-        buf, back = _readline_state()
-        self.out.write(PROMPT + buf + ("\x1b[%dD" % back if back else ""))
-
-    def set_footer(self, text):
-        with self.lock:
-            self.footer = text[:self.width()]
-            self.out.write("\r\x1b[K" + self.footer)
-            self.out.flush()
-
-    def set_live(self, text):
-        """Show `text` in the last row (None: give the row back to the scrolling region)."""
-        if not self.tty:
-            return
-        with self.lock:
-            rows = shutil.get_terminal_size().lines
-            if text is None:
-                if self.live is not None:
-                    self.out.write("\x1b7\x1b[r\x1b[%d;1H\x1b[K\x1b8" % rows)
-                self.live = None
-            elif (text, rows) != (self.live, self.rows):
-                if self.live is None or rows != self.rows:  # make room, then fence the row off
-                    self.out.write("\n\x1b[A\x1b7\x1b[1;%dr\x1b8" % (rows - 1))
-                self.live, self.rows = text, rows
-                self.out.write("\x1b7\x1b[%d;1H\x1b[K%s\x1b8" % (rows, text[:self.width()]))
-            self.out.flush()
 
 
 class Console:

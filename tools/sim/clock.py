@@ -1,0 +1,72 @@
+"""The runner's virtual clock: simulated ticks and sleeps, installed into `time`, and the board's soft timers."""
+import contextlib
+import time as _time
+
+_TICKS_PERIOD = 1 << 30
+_CLOCK_NAMES = ("ticks_ms", "ticks_us", "ticks_diff", "ticks_add", "sleep_ms", "sleep_us")
+
+
+class SimClock:
+    """Mixin: `now_us` moves only when the firmware sleeps or polls; every simulated
+    millisecond calls `self._on_ms(ms)`. Needs `self.now_us`, `self.timer_due`, `self.machine`."""
+
+    def ticks_ms(self):
+        return (self.now_us // 1000) % _TICKS_PERIOD
+
+    def ticks_us(self):
+        self.now_us += 5  # whoever polls the clock in a loop makes time pass
+        return self.now_us % _TICKS_PERIOD
+
+    @staticmethod
+    def ticks_diff(a, b):
+        half = _TICKS_PERIOD >> 1
+        return ((a - b + half) % _TICKS_PERIOD) - half
+
+    @staticmethod
+    def ticks_add(t, d):
+        return (t + d) % _TICKS_PERIOD
+
+    def sleep_ms(self, ms):
+        self._advance(int(ms) * 1000)
+
+    def sleep_us(self, us):
+        self._advance(int(us))
+
+    def _advance(self, us):
+        end = self.now_us + us
+        while True:
+            nxt = (self.now_us // 1000 + 1) * 1000
+            if nxt > end:
+                self.now_us = end
+                return
+            self.now_us = nxt
+            self._on_ms(nxt // 1000)
+
+    def _fire_timers(self, now_ms):
+        """The stub machine.Timer callbacks due at this millisecond (the control tick)."""
+        for t in list(self.machine.Timer.instances.values()):
+            if not t.running or t.callback is None:
+                continue
+            period = t.period or (1000 // t.freq if t.freq else 0)
+            key = id(t)
+            due = self.timer_due.get(key)
+            if due is None or due[1] != period:
+                self.timer_due[key] = [now_ms + period, period]
+            elif now_ms >= due[0]:
+                due[0] += period
+                t.fire()
+
+    @contextlib.contextmanager
+    def installed(self):
+        """`time.ticks_ms` and friends are this clock for a while (the firmware's compat reads them)."""
+        saved = {n: getattr(_time, n) for n in _CLOCK_NAMES if hasattr(_time, n)}
+        for n in _CLOCK_NAMES:
+            setattr(_time, n, getattr(self, n))
+        try:
+            yield
+        finally:
+            for n in _CLOCK_NAMES:
+                if n in saved:
+                    setattr(_time, n, saved[n])
+                elif hasattr(_time, n):
+                    delattr(_time, n)
