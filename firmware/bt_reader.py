@@ -9,6 +9,7 @@ _D = const(68)  # "D": all off in the RC app, stop here
 _BUFS = (bytes, bytearray, memoryview)  # a module tuple: no allocation per feed()
 _BINARY = ("err", "non-text input ignored (send text lines or drive keys)")
 _WORD = const(5)  # letters of a command's start held as possible keys (no name spells more)
+_NONE = const(27)  # _code of held bytes that start no command (27: no letter)
 
 
 def _letter(b):
@@ -36,18 +37,24 @@ class CommandReader:
     A drive key (KEYS) or an ignored byte (IGNORED: lights, horn, "*") at the start of a line
     is held while its burst spells the start of a command name: more letters make a typed line
     ("Status", "LImit", "walk"), while another key, a pause or garbage ends it ("FFF", "LI",
-    "vF": keys, ignored bytes vanish). A key that starts a burst of its own while a line is
-    pending is a key and leaves that line alone. A line ends at CR/LF or after idle_ms without
-    line bytes. A byte that is not printable ASCII drops the pending line and the rest of its
-    burst (up to CR/LF), with one err per run of such bytes (ended by text or idle_ms).
+    "vF": keys, ignored bytes vanish). Ignored bytes alone are held on past the burst (they do
+    nothing as keys): a terminal sending one character at a time types "w", then "alk".
+    A key that starts a burst of its own while a line is pending is a key and leaves that line
+    alone, unless the line itself came in bursts of its own (a person typing one character at
+    a time): then every byte is line content. A line ends at CR/LF or after idle_ms without
+    line bytes (typed_idle_ms for a line typed a character at a time). A byte that is not
+    printable ASCII drops the pending line and the rest of its burst (up to CR/LF), with one
+    err per run of such bytes (ended by text or idle_ms).
     At most one event per byte fed, plus 3 for held bytes.
     """
 
-    def __init__(self, max_line=80, key_wait_ms=50, idle_ms=300, max_events=20):
+    def __init__(self, max_line=80, key_wait_ms=50, idle_ms=300, max_events=20,
+                 typed_idle_ms=3000):
         self._max = max(_WORD, max_line)
         self._buf = bytearray(self._max)
         self._wait = key_wait_ms
         self._idle = idle_ms
+        self._typed_idle = max(idle_ms, typed_idle_ms)
         self._qmax = max(1, max_events)
         self._q = []
         self._keyev = {k: ("key", chr(k)) for k in KEYS}  # prebuilt: no allocation per key
@@ -63,8 +70,11 @@ class CommandReader:
         """Forget the pending line and held bytes (the queue is kept)."""
         self._n = 0          # bytes in _buf
         self._word = 0       # > 0: _buf holds only key/ignored bytes spelling a command's start
-        self._code = 0       # that start, as a number (_code_of)
+        self._code = 0       # that start, as a number (_code_of); _NONE: no command's start
+        self._keyless = False  # the held bytes are all ignored bytes (no key among them)
+        self._crossed = False  # ... and were held past the end of their burst
         self._side = -1      # key/ignored byte that began a burst while a line was pending
+        self._typed = False  # the pending line came in bursts of its own: typed by hand
         self._over = False   # line longer than max_line: discard to the terminator
 
     def feed(self, data, now_ms):
@@ -90,10 +100,13 @@ class CommandReader:
                 self._tbad = now_ms
             elif not self._skip:
                 self._hush = False
-                if fresh and self._n and not self._word and (b in KEYS or b in IGNORED):
-                    self._side = b  # a key on its own, unless more of its burst follows
+                if (fresh and self._n and not self._word and not self._typed
+                        and (b in KEYS or b in IGNORED)):
+                    self._side = b  # a key on its own, unless more of the line follows
+                    if b in IGNORED:
+                        self._tline = now_ms  # held on as maybe the line's: keeps it open
                 else:
-                    self._byte(b, now_ms)
+                    self._byte(b, now_ms, fresh)
             fresh = False
 
     def poll(self, now_ms):
@@ -102,42 +115,59 @@ class CommandReader:
             self._skip = False
             if self._hush and ticks_diff(now_ms, self._tbad) >= self._idle:
                 self._hush = False
-            if self._word:
+            if self._word and not self._keyless:
                 self._unword()
-            if self._side >= 0:
+            elif self._word:
+                self._crossed = True  # ignored bytes: wait for what follows them
+            if self._side >= 0 and self._side not in IGNORED:
                 self._key(self._side)
                 self._side = -1
-        if self._n and ticks_diff(now_ms, self._tline) >= self._idle:
-            self._end()
+        if self._n and ticks_diff(now_ms, self._tline) >= (
+                self._typed_idle if self._typed or self._word else self._idle):
+            if self._word:
+                self._unword()  # ignored bytes and nothing after them
+            else:
+                self._side = -1  # an ignored byte after an app's line is not part of it
+                self._end()
 
     def next_event(self):
         """The oldest queued event, or None."""
         return self._q.pop(0) if self._q else None
 
-    def _byte(self, b, now_ms):
-        if self._side >= 0:  # more of the burst follows: the held byte was line content
+    def _byte(self, b, now_ms, fresh):
+        if fresh and self._n:
+            self._typed = True  # the line goes on in a burst of its own
+        if self._side >= 0:  # more of the line follows: the held byte was line content
             self._add(self._side, now_ms)
             self._side = -1
         n = self._n
         if self._word:
             c = self._code * 32 + _letter(b)
-            if c in _STARTS:  # still a command's start: "LI" (limit)
+            if c in _STARTS:  # still a command's start: "LI" (limit), "w" then "a" (walk)
                 self._code = c
                 self._add(b, now_ms)
-                if not (b in KEYS or b in IGNORED):
+                if b in KEYS:
+                    self._keyless = False
+                elif b not in IGNORED:
                     self._word = 0  # a letter no RC app sends: a typed line
                 return
-            if not (b in KEYS or b in IGNORED):
+            if self._keyless and b in IGNORED:
+                self._code = _NONE  # "xxx...x": held on (a CR makes it a line: too long)
+                self._add(b, now_ms)
+                return
+            if not (self._crossed or b in KEYS or b in IGNORED):
                 self._word = 0  # "xyz", "DIR 3 -1": a typed line
                 self._add(b, now_ms)
                 return
-            self._unword()  # "FFF", "LIII", "vF": keys after all
+            self._unword()  # "FFF", "LIII", "vF": keys after all; "w", then "status": w is noise
             n = 0
         if n == 0 and (b in KEYS or b in IGNORED):
             c = _letter(b)
             if c in _STARTS or b in IGNORED:
                 self._word = 1
                 self._code = c
+                self._keyless = b in IGNORED
+                self._crossed = False
                 self._add(b, now_ms)
             else:
                 self._key(b)  # "B", "5", "q": no command starts so
@@ -156,6 +186,7 @@ class CommandReader:
     def _unword(self):  # the held bytes were keys and ignored bytes, not a command
         n = self._n
         self._n = self._word = 0
+        self._typed = self._over = False
         for i in range(n):
             self._key(self._buf[i])
 
