@@ -100,3 +100,44 @@ def test_serial_port_served_in_real_time():
     assert lines[-1] == b"! walk done: 1 cycle"
     assert walk_s * 0.9 <= walked <= walk_s + 1.0, (walked, walk_s)  # on the wall clock
     assert "REPL" not in out and "sim " in out
+
+
+def _twin(*args):
+    return subprocess.run([sys.executable, "-m", "tools.sim", "--seconds", "5", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_a_second_twin_on_a_busy_tcp_port_is_refused_clearly():
+    holder = socket.socket()
+    holder.bind(("127.0.0.1", 0))
+    holder.listen(1)
+    port = holder.getsockname()[1]
+    try:
+        res = _twin("--tcp", str(port))
+    finally:
+        holder.close()
+    assert res.returncode == 3, res.stderr
+    assert res.stderr.strip() == "error: port %d in use by another program (another twin?)" % port
+    assert "Traceback" not in res.stderr and "listening" not in res.stdout
+
+
+def test_a_second_twin_on_a_served_serial_port_is_refused_clearly():
+    pytest.importorskip("serial")
+    from tools.sim.links import PortBusy, SerialLink
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    first = SerialLink(path)
+    try:
+        with pytest.raises(PortBusy, match="in use by another program"):
+            SerialLink(path)
+        res = _twin("--serial", path)
+        assert res.returncode == 3, res.stderr
+        assert res.stderr.strip() == ("error: serial port %s in use by another program "
+                                      "(another twin?)" % path)
+        assert "serving" not in res.stdout
+        first.close()  # once the first twin is gone the port is free again
+        SerialLink(path).close()
+    finally:
+        first.close()
+        os.close(master)
+        os.close(slave)

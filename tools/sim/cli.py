@@ -4,9 +4,11 @@ import json
 import os
 import sys
 
-from tools.sim.links import SerialLink, TcpLink
+from tools.sim.links import PortBusy, SerialLink, TcpLink
 from tools.sim.metrics import summary
 from tools.sim.script import parse_script
+
+EXIT_BUSY = 3  # the exit status when the TCP or serial port is held by another program
 
 
 def write_outputs(sim, metrics, args):
@@ -115,16 +117,20 @@ def main(argv=None):
         except ValueError:
             ap.error("--board-set takes NAME=INTEGER, got %r" % item)
     link = None
-    if args.tcp is not None:
-        link = TcpLink(args.tcp)
-        print("listening on %s (real time)" % link.where, flush=True)
-    elif args.serial is not None:
-        try:
+    try:
+        if args.tcp is not None:
+            link = TcpLink(args.tcp)
+            print("listening on %s (real time)" % link.where, flush=True)
+        elif args.serial is not None:
             link = SerialLink(args.serial, args.serial_baud)
-        except Exception as e:  # noqa: BLE001 - pyserial raises its own and OS errors
-            print("error: cannot open serial port %s: %s" % (args.serial, e), file=sys.stderr)
-            return 2
-        print("serving %s (real time)" % link.where, flush=True)
+            print("serving %s (real time)" % link.where, flush=True)
+    except PortBusy as e:
+        print("error: %s" % e, file=sys.stderr)
+        return EXIT_BUSY
+    except Exception as e:  # noqa: BLE001 - pyserial raises its own and OS errors
+        where = "serial port %s" % args.serial if args.serial is not None else "port %d" % args.tcp
+        print("error: cannot open %s: %s" % (where, e), file=sys.stderr)
+        return 2
     from tools.sim.runner import Simulation
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
                      video=bool(args.video), flash_dir=args.flash, board=board,

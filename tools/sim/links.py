@@ -2,10 +2,21 @@
 
 Both keep what the firmware sends before anyone is there (the boot notices) and hand it to the
 first client: for TCP when it connects, for a serial port when the first byte arrives from it
-(a serial port cannot tell that a phone or a terminal opened the other end)."""
+(a serial port cannot tell that a phone or a terminal opened the other end). One twin per port:
+a TCP port or a serial port another program holds is refused with PortBusy."""
+import errno
 import socket
 
+try:
+    import fcntl  # POSIX: the serial port is locked (flock) while a twin serves it
+except ImportError:  # Windows: a COM port opens only once anyway
+    fcntl = None
+
 PENDING_MAX = 65536  # bytes kept for the first client at most (the oldest are kept)
+
+
+class PortBusy(Exception):
+    """The port is held by another program (another twin?): the message says which."""
 
 
 class Link:
@@ -49,7 +60,13 @@ class TcpLink(Link):
         Link.__init__(self)
         self.server = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         self.server.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.server.bind(("127.0.0.1", port))
+        try:
+            self.server.bind(("127.0.0.1", port))
+        except OSError as e:
+            self.server.close()
+            if e.errno == errno.EADDRINUSE:
+                raise PortBusy("port %d in use by another program (another twin?)" % port) from None
+            raise
         self.server.listen(1)
         self.server.setblocking(False)
         self.port = self.server.getsockname()[1]
@@ -101,6 +118,13 @@ class SerialLink(Link):
         self.errors = (serial.SerialException, OSError)
         self.port = serial.Serial(port, baud, timeout=0, write_timeout=1)
         self.where = "%s at %d baud" % (port, baud)
+        if fcntl is not None:
+            try:  # released when the port is closed or the process ends
+                fcntl.flock(self.port.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                self.port.close()
+                raise PortBusy("serial port %s in use by another program (another twin?)"
+                               % port) from None
 
     def poll(self):
         if self.closed:
