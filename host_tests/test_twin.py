@@ -146,15 +146,36 @@ def test_deterministic():
     assert run_wiggle() == run_wiggle()
 
 
-def test_torque_off_falls_on_belly():
+def test_torque_off_sinks_on_its_belly_which_is_no_fall():
     twin = Twin(GEOM)
     twin.reset(STANCE)
     twin.step(0.2)
     twin.set_torque(False)
     twin.step(2.0)
     assert twin.body_pose()[2] < 0.025 + 0.005    # box half-height 2.5 cm: on its belly
-    assert twin.metrics()["fell"]
+    assert not twin.metrics()["fell"] and twin.metrics()["lay_limp"]  # limp: sank, not fell
     assert twin.joint_torques() == [0.0] * 12
+    twin.set_torque(True)                          # torque back: it stands up again
+    twin.step(2.0)
+    assert twin.body_pose()[2] > 0.095 and not twin.metrics()["fell"]
+
+
+def test_a_topple_is_a_fall():
+    twin = Twin(GEOM)
+    twin.reset(STANCE)
+    twin.step(0.2)
+    twin.data.qvel[2], twin.data.qvel[3] = 2.0, 60.0  # a hard knock up and about the x axis
+    twin.step(2.0)
+    assert abs(twin.body_pose()[3]) > math.radians(90)  # it ends on its back
+    assert twin.metrics()["fell"]
+
+
+def test_a_collapse_with_torque_on_is_a_fall():
+    twin = Twin({**GEOM, "torque_nm": 0.05})      # servos far too weak to hold the body up
+    twin.reset(STANCE)
+    twin.step(2.0)
+    assert twin.body_pose()[2] < 0.03
+    assert twin.metrics()["fell"] and not twin.metrics()["lay_limp"]
 
 
 def test_limp_boot_then_stand_up():

@@ -63,8 +63,8 @@ def table_calibration(r, seeds=CAL_SEEDS, waits=CAL_WAITS):
         "it read are the true zeros. 'walk goals = ref's': every servo goal of the walk, relative "
         "to that servo's true zero, equals the exact robot's on every tick (the calibration is "
         "complete: the firmware commands the same joint angles). Falls during the walks (body "
-        "below half its height or tilted over 45 deg): %d of %d runs; the twin's own fall flag is "
-        "set in every run with `teach`, where the limp body lies on the floor until capture." % (
+        "below half its height or tilted over 45 deg): %d of %d runs (the limp body lying on the "
+        "floor during `teach` until capture is not a fall)." % (
             sum(d["falls"] for d in ds) + sum(1 for w in waits if r[("cal_ref", w)]["fell"])
             + sum(1 for s in seeds for w in waits if r[("cal_before", s, w)]["fell"]),
             len(waits) * (2 * len(seeds) + 1)),

@@ -51,7 +51,8 @@ def summary(m):
                 (", fell" if m.get("fell") else ", no fall") if "fell" in m else ""))
     if "foot_slip_m" in m:
         text += ("\nphysics: %s, body height %.1f cm, foot slip %.3f m, roll/pitch rms %.2f/%.2f deg"
-                 % ("FELL" if m["fell"] else "no fall", m["body_height_m"] * 100, m["foot_slip_m"],
+                 % ("FELL" if m["fell"] else "no fall (lay limp on its belly for a while)"
+                    if m.get("lay_limp") else "no fall", m["body_height_m"] * 100, m["foot_slip_m"],
                     m["roll_rms_deg"], m["pitch_rms_deg"]))
     for w in m.get("warnings", ()):
         text += "\nwarning: " + w

@@ -4,124 +4,9 @@ import math
 import mujoco
 import numpy as np
 
-from tools import fwload
-
-CM = 0.01
-RX28_STALL_NM = 3.7          # stall torque at 18.5 V
-RX28_MAX_SPEED = 8.3         # rad/s, ~80 rpm no-load at the output shaft
-RX28_STEP_RAD = math.radians(300.0 / 1023.0)
-
-_CFG = fwload.load("robot_config")[0].RobotConfig()  # the firmware's geometry, one source
-DEFAULT_GEOM = {
-    "l1": _CFG.l1, "l2": _CFG.l2, "l3": _CFG.l3,         # cm
-    "hips": [tuple(h) for h in _CFG.hips],
-    "yaws_deg": list(_CFG.hip_yaw_deg),
-    "foot_radius_cm": 0.8,
-    "body_size_cm": (16.0, 16.0, 5.0),
-    "body_mass_kg": 0.90,      # battery + board + frame; servos and links are added on top
-    "servo_mass_kg": 0.072,
-    "link_mass_kg": 0.020,
-    "kp": 40.0,                # N m/rad: 3.7 N m at ~5 deg error (compliance margin 1, slope 32)
-    "torque_nm": RX28_STALL_NM,
-    "kv": 0.4,                 # N m s/rad, motor back-EMF while driven (3.7 N m / 8.9 rad/s)
-    "damping": 0.05,           # N m s/rad, gearbox viscous friction (also with torque off)
-    "armature": 0.003,         # kg m^2, rotor inertia x 193^2
-    "frictionloss": 0.02,      # N m, gearbox static friction
-    "friction": 0.8,
-    # Friction constraints 100x stiffer than the normal ones (elliptic cone): a planted foot
-    # holds below mu N instead of creeping (default 1: 3 mm/s of creep at 10 % of the weight).
-    "impratio": 100,
-}
-
-
-def leg_fk(geom, leg, theta, a1, a0):
-    """Foot position (metres) in the body frame for one leg, from the closed-form FK."""
-    g = {**DEFAULT_GEOM, **geom}
-    hx, hy, hz = (c * CM for c in g["hips"][leg])
-    l1, l2, l3 = g["l1"] * CM, g["l2"] * CM, g["l3"] * CM
-    u = l1 + l2 * math.cos(a1) + l3 * math.cos(a1 - a0)
-    z = l2 * math.sin(a1) + l3 * math.sin(a1 - a0)
-    yaw = math.radians(g["yaws_deg"][leg]) + theta
-    return np.array([hx + u * math.cos(yaw), hy + u * math.sin(yaw), hz + z])
-
-
-def _quat_z(angle):
-    return f"{math.cos(angle / 2):.17g} 0 0 {math.sin(angle / 2):.17g}"
-
-
-def build_mjcf(geom, fixed_base=False):
-    """MJCF text for the robot; geometry in cm (converted to metres), `fixed_base` hangs it at 0.3 m."""
-    g = {**DEFAULT_GEOM, **geom}
-    l1, l2, l3 = g["l1"] * CM, g["l2"] * CM, g["l3"] * CM
-    fr = g["foot_radius_cm"] * CM
-    bx, by, bz = (s * CM / 2 for s in g["body_size_cm"])
-    ms, ml = g["servo_mass_kg"], g["link_mass_kg"]
-    sv = "0.018 0.0125 0.016"   # RX-28 half-sizes (35.6 x 50.6 x 35.5 mm, roughly)
-    legs = []
-    for i, ((hx, hy, hz), yaw) in enumerate(zip(g["hips"], g["yaws_deg"])):
-        legs.append(f"""
-      <geom name="coxa_servo{i}" type="box" size="{sv}" mass="{ms}"
-            pos="{hx * CM} {hy * CM} {hz * CM}" quat="{_quat_z(math.radians(yaw))}"/>
-      <body name="coxa{i}" pos="{hx * CM} {hy * CM} {hz * CM}" quat="{_quat_z(math.radians(yaw))}">
-        <joint name="theta{i}" axis="0 0 1"/>
-        <geom type="capsule" size="0.006" fromto="0 0 0 {l1} 0 0" mass="{ml}"/>
-        <geom type="box" size="{sv}" pos="{l1} 0 0" mass="{ms}"/>
-        <body name="femur{i}" pos="{l1} 0 0">
-          <joint name="a1_{i}" axis="0 -1 0"/>
-          <geom type="capsule" size="0.006" fromto="0 0 0 {l2} 0 0" mass="{ml}"/>
-          <geom type="box" size="{sv}" pos="{l2} 0 0" mass="{ms}"/>
-          <body name="tibia{i}" pos="{l2} 0 0">
-            <joint name="a0_{i}" axis="0 1 0"/>
-            <geom type="capsule" size="0.005" fromto="0 0 0 {l3 - fr} 0 0"
-                  mass="{ml * 0.75}"/>
-            <geom name="foot{i}" type="sphere" size="{fr}" pos="{l3} 0 0"
-                  mass="{ml * 0.25}"/>
-          </body>
-        </body>
-      </body>""")
-    acts = "\n".join(
-        f'    <position name="{j}{i}" joint="{j}{"" if j == "theta" else "_"}{i}" kp="{g["kp"]}"'
-        f' kv="{g["kv"]}" forcerange="{-g["torque_nm"]} {g["torque_nm"]}"/>'
-        for i in range(4) for j in ("theta", "a1", "a0"))
-    base = "" if fixed_base else '<freejoint name="root"/>'
-    base_pos = "0 0 0.3" if fixed_base else "0 0 0.2"
-    return f"""<mujoco model="quadruped_twin">
-  <compiler angle="radian" autolimits="true"/>
-  <option timestep="0.001" integrator="implicitfast" gravity="0 0 -9.81" cone="elliptic"
-          impratio="{g['impratio']}"/>
-  <default>
-    <joint damping="{g['damping']}" armature="{g['armature']}" frictionloss="{g['frictionloss']}"/>
-    <geom friction="{g['friction']} 0.005 0.0001" contype="1" conaffinity="2" condim="3"
-          rgba="0.2 0.2 0.25 1"/>
-  </default>
-  <visual>
-    <global offwidth="1280" offheight="960"/>
-    <headlight ambient="0.4 0.4 0.4" diffuse="0.5 0.5 0.5"/>
-  </visual>
-  <asset>
-    <texture name="grid" type="2d" builtin="checker" width="256" height="256"
-             rgb1="0.85 0.85 0.85" rgb2="0.7 0.7 0.7"/>
-    <material name="grid" texture="grid" texrepeat="40 40"/>
-  </asset>
-  <worldbody>
-    <light pos="0 0 3" dir="0 0 -1" directional="true" castshadow="false"/>
-    <geom name="floor" type="plane" size="20 20 0.1" material="grid" contype="2" conaffinity="1"/>
-    <body name="torso" pos="{base_pos}">
-      {base}
-      <geom name="body" type="box" size="{bx} {by} {bz}" mass="{g['body_mass_kg']}"
-            rgba="0.3 0.45 0.7 1"/>
-      <site name="imu" pos="0 0 0"/>{"".join(legs)}
-    </body>
-  </worldbody>
-  <actuator>
-{acts}
-  </actuator>
-  <sensor>
-    <gyro name="imu_gyro" site="imu"/>
-    <accelerometer name="imu_accel" site="imu"/>
-  </sensor>
-</mujoco>
-"""
+from tools.sim.model import (CM, DEFAULT_GEOM, RX28_MAX_SPEED, RX28_STALL_NM,  # noqa: F401
+                             RX28_STEP_RAD, build_mjcf, leg_fk)
+from tools.sim.recorder import Recorder  # noqa: F401 - public here as before
 
 
 def _rpy(quat):
@@ -199,6 +84,7 @@ class Twin:
         self._rp_sq = np.zeros(2)
         self._nsamples = 0
         self._fell = False
+        self._sank = False              # the body lay on the floor with every servo limp
         self._contact_prev, body_down = self._scan_contacts()
         self._armed = not body_down     # a limp start on the belly is not a fall until it stands
         self._foot_prev = d.geom_xpos[self._feet].copy()
@@ -250,9 +136,16 @@ class Twin:
         self._yaw_raw = yaw
         self._rp_sq += (roll * roll, pitch * pitch)
         self._nsamples += 1
+        # A fall: tilted past FALL_TILT, or the body down while servos hold it up. A limp robot
+        # (relax, torque off, teach) that sinks onto its belly did not fall: from there it is
+        # judged again once it stands.
         if not self._armed:
             self._armed = not body_down
-        elif body_down or abs(roll) > self.FALL_TILT or abs(pitch) > self.FALL_TILT:
+        elif abs(roll) > self.FALL_TILT or abs(pitch) > self.FALL_TILT:
+            self._fell = True
+        elif body_down and not self._torque.any():
+            self._sank, self._armed = True, False
+        elif body_down:
             self._fell = True
 
     def _scan_contacts(self):
@@ -316,36 +209,4 @@ class Twin:
         n = max(1, self._nsamples)
         roll_rms, pitch_rms = np.degrees(np.sqrt(self._rp_sq / n))
         return {"foot_slip_m": self._slip, "roll_rms_deg": float(roll_rms),
-                "pitch_rms_deg": float(pitch_rms), "fell": self._fell}
-
-
-class Recorder:
-    """Offscreen frames of a Twin (needs MUJOCO_GL=egl or osmesa) written out as a GIF."""
-
-    def __init__(self, twin, width=480, height=360):
-        self.twin = twin
-        try:
-            self.renderer = mujoco.Renderer(twin.model, height, width)
-        except Exception as exc:   # no GL context: say how to get one
-            raise RuntimeError(f"offscreen rendering unavailable ({exc}); set MUJOCO_GL=egl "
-                               "or MUJOCO_GL=osmesa and install the matching GL library") from exc
-        self.camera = mujoco.MjvCamera()
-        self.camera.distance, self.camera.elevation, self.camera.azimuth = 0.8, -25.0, 135.0
-        self.frames = []
-
-    def capture(self):
-        x, y, z = self.twin.body_pose()[:3]
-        self.camera.lookat[:] = (x, y, max(z, 0.05))
-        self.renderer.update_scene(self.twin.data, self.camera)
-        self.frames.append(self.renderer.render().copy())
-
-    def save_gif(self, path, fps=25):
-        from PIL import Image
-        if not self.frames:
-            raise ValueError("no frames captured")
-        imgs = [Image.fromarray(f) for f in self.frames]
-        imgs[0].save(path, save_all=True, append_images=imgs[1:], duration=int(1000 / fps), loop=0)
-        return path
-
-    def close(self):
-        self.renderer.close()
+                "pitch_rms_deg": float(pitch_rms), "fell": self._fell, "lay_limp": self._sank}
