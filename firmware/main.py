@@ -147,16 +147,46 @@ def run():
                     phone.heap_seen(mem_free(), low)
             sleep_ms(2)
     except KeyboardInterrupt:
-        # Ctrl-C from mpremote or the REPL: park the robot and keep the watchdog fed from
-        # the timer, so flashing over the REPL is not cut short by a reset.
+        # Ctrl-C from mpremote or the REPL: stop as the deadman does (feet down within 0.6 s)
+        # and stand, torque on: a robot stopped mid-walk must not drop. Only `relax` and
+        # `torque off` make it limp. The tick then stops and the timer feeds the watchdog, so
+        # flashing over the REPL is not cut short by a reset.
+        said = park(ctl, wdt)
         status = phone.command("status", ())
-        ctl.relax()
         if wdt:
             timer.init(mode=machine.Timer.PERIODIC, period=1000, callback=lambda t: wdt.feed())
         else:
             timer.deinit()
-        print("stopped: torque off, REPL free")
+        print("Ctrl-C: %s; REPL free" % said)
         return status
+
+
+PARK_MS = 3000  # Ctrl-C: the longest wait for the motion under way to end
+
+
+def park(ctl, wdt):
+    """After Ctrl-C: stop, let the tick set the feet down (a second Ctrl-C: at once) -> what it did."""
+    from modes import MOVING
+    was = ctl.mode
+    if not ctl.torque:
+        return "torque off (as it was)"
+    try:
+        ctl.stop(quick=True)
+        t0 = ticks_ms()
+        while ctl.mode in MOVING and ticks_diff(ticks_ms(), t0) < PARK_MS:
+            if wdt:
+                wdt.feed()
+            if mem_free and mem_free() < GC_RESERVE:
+                gc.collect()
+            sleep_ms(2)
+    except KeyboardInterrupt:
+        pass
+    if ctl.mode in MOVING:
+        ctl.estop()  # still moving: frozen where it is, torque stays on
+        return "%s stopped where it was (not finished), holding with torque on" % was
+    if was in MOVING:
+        return "%s stopped, feet down; standing with torque on" % was
+    return "torque on, mode %s (nothing was moving)" % ctl.mode
 
 
 last_status = run()  # after Ctrl-C the REPL (and tools/flash.py) can read the status, heap included

@@ -2,20 +2,22 @@
 import time as _time
 
 LINK_POLL_MS = 5                            # real-time mode: look at the link this often
-REPL_MESSAGES = ("stopped: torque off, REPL free",)  # main.py's Ctrl-C line: not for the host
+REPL_PREFIX = "Ctrl-C: "  # main.py's line for the REPL after Ctrl-C: kept, not printed
 
 
 class _FirmwareStdout:
-    """stdout during a run, passed on line by line without the firmware's REPL message."""
+    """stdout during a run, passed on line by line; main.py's REPL line goes to `repl` instead."""
 
-    def __init__(self, out):
-        self.out, self.buf = out, ""
+    def __init__(self, out, repl):
+        self.out, self.buf, self.repl = out, "", repl
 
     def write(self, text):
         self.buf += text
         while "\n" in self.buf:
             line, _, self.buf = self.buf.partition("\n")
-            if line not in REPL_MESSAGES:
+            if line.startswith(REPL_PREFIX):
+                self.repl.append(line)
+            else:
                 self.out.write(line + "\n")
         return len(text)
 

@@ -2,6 +2,7 @@
 import argparse
 import json
 import os
+import signal
 import sys
 
 from tools.sim.links import PortBusy, SerialLink, TcpLink
@@ -9,6 +10,7 @@ from tools.sim.metrics import summary
 from tools.sim.script import parse_script
 
 EXIT_BUSY = 3  # the exit status when the TCP or serial port is held by another program
+EXIT_INTERRUPTED = 130  # the run was ended by Ctrl-C (128 + SIGINT, as shells report it)
 
 
 def write_outputs(sim, metrics, args):
@@ -135,9 +137,11 @@ def main(argv=None):
     sim = Simulation(actions, args.seconds, args.physics, args.servo_zero_error, args.seed,
                      video=bool(args.video), flash_dir=args.flash, board=board,
                      servo_baud=args.servo_baud, imu=args.imu, view=view, link=link)
+    previous = signal.signal(signal.SIGINT, lambda *_: _ctrl_c(sim))
     try:
         metrics = sim.run()
     finally:
+        signal.signal(signal.SIGINT, previous)
         if link is not None:
             link.close()
         if view is not None:
@@ -146,5 +150,16 @@ def main(argv=None):
     if args.video:
         sim.recorder.save_gif(args.video)
         sim.recorder.close()
+    if sim.interrupted_ms is not None:
+        print("interrupted (Ctrl-C) at %.2f s: %s" % (
+            sim.interrupted_ms / 1000, sim.repl_lines[-1] if sim.repl_lines else
+            "the firmware did not answer it"), flush=True)
     print(summary(metrics))
-    return 0
+    return EXIT_INTERRUPTED if sim.interrupted_ms is not None else 0
+
+
+def _ctrl_c(sim):
+    """SIGINT: Ctrl-C for the firmware, as on the board (it parks the robot, then the run
+    ends); the second stops its waiting; a third leaves at once."""
+    if sim.interrupt() > 2:
+        raise KeyboardInterrupt

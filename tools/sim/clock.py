@@ -6,9 +6,27 @@ _TICKS_PERIOD = 1 << 30
 _CLOCK_NAMES = ("ticks_ms", "ticks_us", "ticks_diff", "ticks_add", "sleep_ms", "sleep_us")
 
 
+class SimEnd(KeyboardInterrupt):
+    """Raised inside the firmware's sleep when simulated time is up (like Ctrl-C); at once
+    again on any later sleep, so main.py's Ctrl-C handler cannot make time pass."""
+
+
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C, delivered into the firmware's sleep as on the board; simulated time goes on."""
+
+
 class SimClock:
     """Mixin: `now_us` moves only when the firmware sleeps or polls; every simulated
-    millisecond calls `self._on_ms(ms)`. Needs `self.now_us`, `self.timer_due`, `self.machine`."""
+    millisecond calls `self._on_ms(ms)`. Needs `self.now_us`, `self.timer_due`, `self.machine`,
+    `self.stopped`, `self.interrupts_due` and `self.interrupted_ms`."""
+
+    def interrupt(self):
+        """Ctrl-C at the board (the runner's SIGINT, `@interrupt`) -> how many so far."""
+        if self.interrupted_ms is None:
+            self.interrupted_ms = self.now_us // 1000
+        self.interrupts_due += 1
+        self.interrupts += 1
+        return self.interrupts
 
     def ticks_ms(self):
         return (self.now_us // 1000) % _TICKS_PERIOD
@@ -33,6 +51,8 @@ class SimClock:
         self._advance(int(us))
 
     def _advance(self, us):
+        if self.stopped:
+            raise SimEnd()
         end = self.now_us + us
         while True:
             nxt = (self.now_us // 1000 + 1) * 1000
@@ -41,6 +61,9 @@ class SimClock:
                 return
             self.now_us = nxt
             self._on_ms(nxt // 1000)
+            if self.interrupts_due:
+                self.interrupts_due -= 1
+                raise Interrupted()
 
     def _fire_timers(self, now_ms):
         """The stub machine.Timer callbacks due at this millisecond (the control tick)."""

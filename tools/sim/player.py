@@ -88,6 +88,8 @@ class ScriptPlayer:
                 self._push_goals()  # the twin goes limp (nobody holds it up in there)
         elif kind == "release":
             self.bus.hold_pose = None
+        elif kind == "interrupt":
+            self.interrupt()
         elif kind == "servo":
             self._set_servo(*arg)
 

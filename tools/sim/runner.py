@@ -16,7 +16,7 @@ from tools import fwload
 from tools.fwload import FIRMWARE, ROOT
 from tools.sim.bluetooth import LINK_POLL_MS, BluetoothSide, _FirmwareStdout
 from tools.sim.bodies import Bodies, _signed_units
-from tools.sim.clock import SimClock
+from tools.sim.clock import Interrupted, SimClock, SimEnd
 from tools.sim.cli import gl_problem, main, write_outputs
 from tools.sim.links import SerialLink, TcpLink
 from tools.sim.metrics import run_metrics, summary
@@ -24,13 +24,12 @@ from tools.sim.player import ScriptPlayer
 from tools.sim.script import SERVO_SETTINGS, SERVO_STATES, parse_script
 from tools.sim.servos import ServoBus
 
-__all__ = ["ROOT", "Simulation", "SimEnd", "parse_script", "SERVO_SETTINGS", "SERVO_STATES",
+__all__ = ["ROOT", "Simulation", "SimEnd", "Interrupted", "parse_script", "SERVO_SETTINGS", "SERVO_STATES",
            "TcpLink", "SerialLink", "main", "summary", "write_outputs", "gl_problem",
            "_signed_units"]
 
 
-class SimEnd(KeyboardInterrupt):
-    """Raised inside the firmware's sleep when simulated time is up (like Ctrl-C)."""
+INTERRUPT_END_MS = 10000  # after Ctrl-C the run ends when main.py returns, or this long after
 
 
 class Simulation(SimClock, ScriptPlayer, BluetoothSide, Bodies):
@@ -76,6 +75,10 @@ class Simulation(SimClock, ScriptPlayer, BluetoothSide, Bodies):
         self.bus_log = bytearray()
         self.ctl = None        # the firmware's motion controller (live counters and mode)
         self.stopped = False
+        self.interrupts = 0           # Ctrl-C presses (interrupt()); the first ends the script
+        self.interrupts_due = 0       # ... not yet delivered into the firmware's sleep
+        self.interrupted_ms = None    # simulated time of the first
+        self.repl_lines = []          # what main.py printed for the REPL (its Ctrl-C line)
         self.final_mode = None
         self.cycles_cut = 0
         self.status = {}       # the last `status` reply the script asked for, as key=value
@@ -103,6 +106,10 @@ class Simulation(SimClock, ScriptPlayer, BluetoothSide, Bodies):
         if self.view is not None and not self.view.frame(self, now_ms) and not self.stopped:
             self._stop()  # the window was closed
         self._collect_bt(now_ms)
+        if self.interrupted_ms is not None:  # Ctrl-C: main.py's handler parks the robot, then ends
+            if now_ms - self.interrupted_ms >= INTERRUPT_END_MS and not self.stopped:
+                self._stop()
+            return
         self._run_script(now_ms)
         if self.stopped:
             return
@@ -140,7 +147,7 @@ class Simulation(SimClock, ScriptPlayer, BluetoothSide, Bodies):
             # whatever the caller had imported under those names is put back afterwards.
             names = ("machine", "board", "ik", "robot_config", "controller")
             with fwload.isolated(*names, board=True) as mods:
-                with contextlib.redirect_stdout(_FirmwareStdout(sys.stdout)):
+                with contextlib.redirect_stdout(_FirmwareStdout(sys.stdout, self.repl_lines)):
                     self._run_main(*mods)
         return self.metrics()
 

@@ -10,7 +10,8 @@ def parse_script(text):
 
     Kinds: send (a line, CR LF added: one reply), key (one character, no reply), raw (bytes),
     wait (seconds), wait_done (None: any completion notice; or the notice text it names),
-    hold-calibration-pose, release, servo ((ID, setting, value))."""
+    hold-calibration-pose, release, interrupt (Ctrl-C at the board: the script ends there),
+    servo ((ID, setting, value))."""
     actions = []
     for n, raw in enumerate(text.splitlines(), 1):
         line = raw.strip()
@@ -36,7 +37,7 @@ def parse_script(text):
             actions.append(("key", arg.encode("ascii")))
         elif word == "raw":
             actions.append(("raw", bytes.fromhex(arg)))
-        elif word in ("hold-calibration-pose", "release"):
+        elif word in ("hold-calibration-pose", "release", "interrupt"):
             actions.append((word, None))
         elif word == "servo":
             actions.append(("servo", _servo(arg, n)))
