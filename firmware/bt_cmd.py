@@ -119,7 +119,10 @@ def _arg(spec, tok):
 def _arity(c):
     lo, hi = c[1], len(c[2])
     n = "no" if hi == 0 else str(hi) if lo == hi else "%d to %d" % (lo, hi)
-    return "%s takes %s argument%s" % (c[0], n, "" if hi == 1 else "s")
+    t = "%s takes %s argument%s" % (c[0], n, "" if hi == 1 else "s")
+    if hi == 1 and len(c[2][0]) == 2 and c[2][0][1]:  # one choice: name it ("heading hold|free")
+        t += ": " + "|".join([str(v) for v in c[2][0][1]])
+    return t
 
 
 def parse(line):

@@ -216,13 +216,22 @@ def _apply(cfg, calib, message):
     return SAVED, message
 
 
+REDO = "; the built-in calibration is used now: calibrate again (teach, capture, save)"
+
+
 def load(cfg, path=DEFAULT_PATH):
     """Apply the stored calibration to cfg -> (status, message); cfg is untouched unless "saved".
 
     status: "saved", "missing", "corrupt", "partial", "bad version" or "out of range"; message is
-    one line for the user. With the file missing but a complete, valid path + ".tmp" left by a
-    save() cut between its write and its rename, the .tmp is renamed into place and applied.
+    one line for the user (a file that is not applied ends with REDO). With the file missing but
+    a complete, valid path + ".tmp" left by a save() cut between its write and its rename, the
+    .tmp is renamed into place and applied.
     """
+    status, message = _load(cfg, path)
+    return status, message if status in (SAVED, MISSING) else message + REDO
+
+
+def _load(cfg, path):
     try:
         if _kind(path) is not None:
             status, message, calib = _parse(path)

@@ -266,12 +266,15 @@ class HealthMonitor:
             return "id %d: not polled yet" % sid
         if self.voltage_dv[n] is None:
             return "id %d: no answer (%d misses)" % (sid, self.misses[n])
+        if not self.answered[n]:  # silent now: its readings are from its last answer
+            return "id %d: %s, last answer %s V %d C load %+d %%" % (
+                sid, "not answering (%d misses)" % self.misses[n] if self.misses[n] >= MISS_LIMIT
+                else "missed %d" % self.misses[n], _dv_text(self.voltage_dv[n]),
+                self.temperature[n], self.load[n])
         notes = []
         why = self._stopping(n)
         if why:
             notes.append(why)
-        elif not self.answered[n]:
-            notes.append("missed %d" % self.misses[n])
         notes.extend(self._warnings(n))
         if self._shut[n]:
             notes.append("torque off")

@@ -164,10 +164,10 @@ class Phone:
     def status(self, a):
         c = self.ctl
         fault = c.fault_text()
-        return ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s timeout=%s rate=%d" % (
+        return ok("mode=%s gait=%s ticks=%d overruns=%d worst_tick_us=%d bus_us=%d errors=%d faults=%d frames=%d cycles=%d speed=%s key_speed=%s timeout=%s rate=%d" % (
             c.mode, c.gait.name, c.ticks, c.overruns, c.worst_tick_us, c.out.bus_us,
             c.errors + self.errors, c.faults_reported, c.out.frames, c.gait.cycles_done,
-            _fmt(c.speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
+            _fmt(c.speed), _fmt(self.key_speed), _fmt(self.timeout_ms / 1000), c.cfg.tick_hz) + (
             c.steer.status_text() if c.steer is not None else "") + (
             " heap_free=%d heap_low=%d" % (self.heap_free, self.heap_low) if self.heap_free >= 0 else "") + (
             " | fault: " + fault if fault else ""))

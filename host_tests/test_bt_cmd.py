@@ -119,6 +119,8 @@ ERR_CASES = [
     ("walk 1 2 3 4 5 6 7", "walk takes 3 to 6 arguments"),
     ("stop now", "stop takes no arguments"),
     ("speed", "speed takes 1 argument"),
+    ("heading", "heading takes 1 argument: hold|free"),
+    ("gait", "gait takes 1 argument: dualpod|crawl|trot"),
     ("limit 1 2", "limit takes 3 arguments"),
     ("speed abc", "'abc' is not a number"),
     ("speed 0x10", "'0x10' is not a number"),
@@ -378,7 +380,8 @@ def test_help_text_covers_the_table_in_short_lines():
         assert re.search(r"\b%s\b" % name, text)
     assert all(isinstance(s, str) and len(s) <= 80 for s in lines)
     assert cmd_help.help_text("walk") == [
-        "walk x,y:-6..6 w:-30..30 [z:0..6] [speed:1..80] [cycles:0..1000]"]
+        "walk x,y:-6..6cm w:-30..30deg [z:0..6cm] [speed:1..80cm/s] [cycles:0..1000]"]
+    assert cmd_help.help_text("speed") == ["speed speed:1..80cm/s"]
     assert cmd_help.help_text("limit") == ["limit id:1..12 min,max:0..1023"]
     assert cmd_help.help_text("gait") == ["gait dualpod|crawl|trot"]
 

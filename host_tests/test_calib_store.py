@@ -241,7 +241,7 @@ def test_a_stray_temp_directory_is_reported_as_what_it_is(tmp_path):
     os.rmdir(path + ".tmp")
     os.mkdir(path)
     status, msg = cs.load(cfg, path)
-    assert status == "corrupt" and msg == "%s is a directory, not a file" % path
+    assert status == "corrupt" and msg == "%s is a directory, not a file" % path + cs.REDO
     assert cs.calibration(cfg) == DEFAULTS
 
 

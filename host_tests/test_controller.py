@@ -260,7 +260,8 @@ def test_busy_while_walking():
 def test_help_walk_states_the_deadman_rule():
     r = Robot()
     assert r.reply("help walk") == (
-        "ok walk x,y:-6..6 w:-30..30 [z:0..6] [speed:1..80] [cycles:0..1000] | cycles 0: until stop or "
+        "ok walk x,y:-6..6cm w:-30..30deg [z:0..6cm] [speed:1..80cm/s] [cycles:0..1000] | walk: step "
+        "x y (cm), turn w (deg) per half-cycle, lift z (cm), foot speed (cm/s) | cycles 0: until stop or "
         "the deadman: 1 s after a drive key, 10 s after a typed walk (timeout s sets it); an "
         "unreachable walk's err says how far that way reaches")
     r.reply("timeout 2")

@@ -43,7 +43,7 @@ stop
 walk nan 0 0
 """
 
-STATUS_RE = r"ok mode=idle gait=dualpod ticks=\d+ overruns=0 worst_tick_us=\d+ bus_us=11265 errors=0 faults=0 frames=\d+ cycles=\d+ speed=30 timeout=1 rate=25"
+STATUS_RE = r"ok mode=idle gait=dualpod ticks=\d+ overruns=0 worst_tick_us=\d+ bus_us=11265 errors=0 faults=0 frames=\d+ cycles=\d+ speed=30 key_speed=30 timeout=1 rate=25"
 SESSION_REPLIES = [
     STATUS_RE,
     "ok walk x=2.5 y=0 w=0 z=3 speed=30 cycles=4",
