@@ -57,6 +57,24 @@ def test_plain_text_is_wrapped_with_an_indent():
     assert " ".join(w for line in out for w in line.split()) == text
 
 
+HELP_WALK = ("ok walk x,y:-6..6cm w:-30..30deg [z:0..6cm] [speed:1..80cm/s] [cycles:0..1000] | "
+             "cycles 0: until stop or the deadman: 1 s after a drive key, 10 s after a typed walk "
+             "(timeout s sets it); an unreachable walk's err says how far that way reaches")
+RATE_ERR = ("err rate 100 Hz needs 17806 us per tick at 57600 baud (compute 6000 + bus 11806: "
+            "goal+speed frame 11806) but the period is 10000 us; send 'baud 1000000' first")
+
+
+@pytest.mark.parametrize("line", [HELP_WALK, RATE_ERR, "err unreachable: leg 0 (right front) tibia "
+                                  "past its limit; this way it reaches x=5.8 y=0 w=0 at lift 6"])
+@pytest.mark.parametrize("width", [40, 80])
+def test_sentences_with_a_semicolon_are_wrapped_not_padded_into_columns(line, width):
+    out = wrap_reply(line, width)
+    assert len(out) > 1 and all(len(r) <= width for r in out)
+    assert all(r.startswith("  ") for r in out[1:])
+    assert " ".join(out).split() == line.split()  # every word once, in order
+    assert not any("   " in r.strip() for r in out)  # no padding between words
+
+
 def test_live_line_from_status():
     fields = parse_status(STATUS)
     assert fields["mode"] == "idle" and fields["speed"] == "30"
@@ -301,3 +319,70 @@ def test_console_drives_the_runner(tmp_path):
         if term is not None:
             term.close()
         runner.kill()
+
+
+# ---- quitting while the robot still moves ------------------------------------------------------
+
+class WalkingRobot(FakeRobot):
+    """Says mode=walk in `status` from a `walk` line on: until `stop`, or for `polls` more
+    status replies when the walk has cycles."""
+
+    def __init__(self, polls=2):
+        self.mode, self.left, self.polls = "idle", 0, polls
+        FakeRobot.__init__(self)
+
+    def _serve(self):
+        conn, _ = self.server.accept()
+        with conn:
+            buf = b""
+            while True:
+                data = conn.recv(4096)
+                if not data:
+                    return
+                buf += data
+                while b"\r\n" in buf:
+                    raw, _, buf = buf.partition(b"\r\n")
+                    line = raw.decode()
+                    self.lines.append(line)
+                    if line.startswith("walk"):
+                        self.mode, self.left = "walk", self.polls if len(line.split()) == 7 else -1
+                    elif line == "stop":
+                        self.mode = "idle"
+                    if line == "status":
+                        if self.left == 0:
+                            self.mode = "idle"
+                        self.left -= 1
+                        reply = STATUS.replace("mode=idle", "mode=" + self.mode)
+                    else:
+                        reply = "ok " + line
+                    conn.sendall(reply.encode() + b"\r\n")
+
+
+def console(robot, *lines):
+    args = [sys.executable, "-m", "tools.console", "--tcp", "127.0.0.1:%d" % robot.port]
+    for line in lines:
+        args += ["--send", line]
+    return subprocess.run(args, cwd=ROOT, capture_output=True, text=True, timeout=60)
+
+
+def test_quitting_during_an_endless_walk_says_so_and_stops_it():
+    robot = WalkingRobot()
+    got = console(robot, "walk 2.5 0 0")
+    assert got.returncode == 0, got.stderr
+    assert "the robot is still moving (mode walk): sending stop" in got.stdout
+    assert robot.lines == ["walk 2.5 0 0", "status", "stop"]
+    assert got.stdout.rstrip().endswith("ok stop")
+
+
+def test_quitting_during_a_walk_with_cycles_waits_for_it():
+    robot = WalkingRobot(polls=2)
+    got = console(robot, "walk 2.5 0 0 3 30 2")
+    assert got.returncode == 0, got.stderr
+    assert "waiting for it to finish" in got.stdout and "sending stop" not in got.stdout
+    assert robot.lines == ["walk 2.5 0 0 3 30 2"] + ["status"] * 3 and robot.mode == "idle"
+
+
+def test_quitting_while_standing_is_quiet():
+    robot = WalkingRobot()
+    got = console(robot, "speed 20")
+    assert got.stdout.strip() == "ok speed 20" and robot.lines == ["speed 20", "status"]

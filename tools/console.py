@@ -14,6 +14,8 @@ __all__ = ["Console", "LinkError", "PROMPT", "Screen", "SerialPort", "TcpPort", 
 
 EOL = b"\r\n"
 LIVE_PERIOD_S = 1.0    # `status` poll period of the live line
+MOVING = ("walk", "pose")  # modes a robot is left in when the console quits: said, never silent
+FINISH_WAIT_S = 120.0  # quitting during a walk with cycles, a pose or a turn: wait this long at most
 HISTORY = os.path.expanduser("~/.quadruped_console_history")
 HELP = """console commands (anything else goes to the robot as typed):
   :keys   key mode: arrows or WASD drive (F B L R, repeated while held; S on release),
@@ -34,6 +36,9 @@ class Console:
         self.live_on = live
         self.lines = 0
         self.closed = False
+        self.asked = None      # the last status asked for by ask_status() (parsed)
+        self.answered = threading.Event()
+        self.endless = False   # the last motion sent runs until stopped (a walk without cycles)
         threading.Thread(target=self._read, daemon=True).start()
         threading.Thread(target=self._poll_live, daemon=True).start()
 
@@ -44,6 +49,9 @@ class Console:
                 self.after_key = True
 
     def send_line(self, text, who="user"):
+        words = text.replace(",", " ").split()
+        if who == "user" and words and words[0].lower() in ("walk", "pose", "turn", "stand"):
+            self.endless = words[0].lower() == "walk" and (len(words) < 7 or float_or(words[6]) == 0)
         with self.write_lock:
             # a key followed by letters would read as one line ("Fstatus"): end the key first
             self.port.write((EOL if self.after_key else b"") + text.encode("ascii", "replace") + EOL)
@@ -71,6 +79,10 @@ class Console:
             with self.write_lock:
                 who = self.sent.pop(0)[0] if self.sent else "user"
         fields = parse_status(text)
+        if fields is not None and who == "ask":
+            self.asked = fields
+            self.answered.set()
+            return
         if fields is not None and self.live_on:
             self.screen.set_live(live_line(fields))
         if fields is None or who != "live":
@@ -99,6 +111,36 @@ class Console:
         while seen != self.lines and not self.closed:
             seen = self.lines
             time.sleep(seconds)
+
+    def ask_status(self, timeout=2.0):
+        """The robot's status now (parsed, not printed), or None without an answer."""
+        self.answered.clear()
+        self.send_line("status", "ask")
+        return self.asked if self.answered.wait(timeout) else None
+
+    def leave(self, hurry=False):
+        """Before quitting: a robot still walking is not left behind silently. A walk without
+        cycles (and anything, in a hurry: Ctrl-C) is stopped; a walk with cycles, a pose or a
+        turn is waited for (Ctrl-C stops it)."""
+        fields = None if self.closed else self.ask_status()
+        mode = fields and fields.get("mode")
+        if mode not in MOVING:
+            return
+        try:
+            if not (hurry or self.endless):
+                self.screen.show("the robot is still moving (mode %s): waiting for it to finish "
+                                 "(Ctrl-C stops it)" % mode, wrap=False)
+                deadline = time.monotonic() + FINISH_WAIT_S
+                while time.monotonic() < deadline and not self.closed:
+                    time.sleep(LIVE_PERIOD_S)
+                    fields = self.ask_status()
+                    if fields is None or fields.get("mode") not in MOVING:
+                        return
+        except KeyboardInterrupt:
+            pass
+        self.screen.show("the robot is still moving (mode %s): sending stop" % mode, wrap=False)
+        self.send_line("stop")
+        self.wait_quiet(0.5, replies_within=3.0)
 
     def prompt_loop(self):
         """Line mode: readline prompt with history; `:` lines are the console's own."""
@@ -182,6 +224,13 @@ class Console:
             self.screen.out.flush()
 
 
+def float_or(word, default=None):
+    try:
+        return float(word)
+    except ValueError:
+        return default
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.console", description=__doc__)
     where = ap.add_mutually_exclusive_group(required=True)
@@ -215,8 +264,9 @@ def main(argv=None):
                 con.send_line(line.rstrip("\r\n"))
                 time.sleep(0.05)
             con.wait_quiet(args.wait)
+        con.leave()
     except KeyboardInterrupt:
-        pass
+        con.leave(hurry=True)
     finally:
         con.closed = True
         port.close()

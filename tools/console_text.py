@@ -21,8 +21,8 @@ def wrap_reply(line, width):
     if len(line) <= width:
         return [line]
     head, _, body = line.partition(" ")
-    if "; " in body:  # records, e.g. health: "id 3: 14.8 V 35 C load +0 % ok; id 2: ..."
-        rows = [r.split() for r in body.split("; ")]
+    rows = [r.split() for r in body.split("; ")]
+    if _records(rows):  # e.g. health: "id 3: 14.8 V 35 C load +0 % ok; id 2: ..."
         cols = max(len(r) for r in rows)
         widths = [max(len(r[c]) for r in rows if c < len(r)) for c in range(cols)]
         out = ["  " + " ".join(w.rjust(widths[c]) if w[:1].isdigit() or w[:1] in "+-" else
@@ -40,6 +40,14 @@ def wrap_reply(line, width):
     per_row = max(1, (width - 2) // cell)
     rows = [cells[i:i + per_row] for i in range(0, len(cells), per_row)]
     return [title] + ["  " + "".join(c.ljust(cell) for c in r).rstrip() for r in rows]
+
+
+def _records(rows):
+    """Rows of a real table: two or more, each "WORD N: ...", the same WORD in every row (a
+    sentence with a "; " in it is not one)."""
+    return len(rows) > 1 and all(
+        len(r) > 2 and r[0] == rows[0][0] and r[1][:-1].isdigit() and r[1].endswith(":")
+        for r in rows)
 
 
 def parse_status(line):
