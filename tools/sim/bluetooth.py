@@ -35,8 +35,13 @@ class BluetoothSide:
             _time.sleep(ahead)
         uart = self.machine.UART.instances.get(self.board.BT_UART)
         data = self.link.poll() if uart is not None else b""
+        if self.transcript is None:
+            from tools.sim.transcript import Transcript
+            self.transcript = Transcript(self.commands)  # the client's lines and keys, as sent
         if data:
             uart.feed(data)
+            self.transcript.feed(now_ms, data)
+        self.transcript.poll(now_ms)
         if self.link.closed:
             self._stop()
 

@@ -5,11 +5,14 @@ import os
 import matplotlib
 
 from tools import fwload
+from tools.sim.model import DEFAULT_GEOM
 
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-FOOT_DOWN_M = 0.001  # a foot this close to the floor is drawn as a footprint
+# A foot whose centre is this close to the floor is drawn as a footprint: the twin's feet are
+# spheres (their centres one radius up when down), the kinematic body's are points at 0.
+FOOT_DOWN_M = DEFAULT_GEOM["foot_radius_cm"] / 100 + 0.003
 LEG_COLOURS = ("tab:orange", "tab:green", "tab:red", "tab:purple")
 
 

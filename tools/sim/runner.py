@@ -68,7 +68,8 @@ class Simulation(SimClock, ScriptPlayer, BluetoothSide, Bodies):
         self.replies = []
         self.reply_times = []  # simulated time (s) of each reply line
         self.owed = 0          # reply lines the firmware owes for what the script sent
-        self.commands = []     # (simulated s, text) of every line and key the script sent
+        self.commands = []     # (simulated s, text) of every line and key the script (or client) sent
+        self.transcript = None  # real-time mode: what the client sent, into `commands`
         self.warnings = []
         self.samples = []
         self.de_violations = 0
