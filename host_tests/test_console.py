@@ -173,8 +173,10 @@ class FakeRobot:
                     if not line:
                         continue
                     self.lines.append(line.decode())
-                    reply = {"status": STATUS, "health": HEALTH}.get(line.decode(), "ok " + line.decode())
-                    conn.sendall(reply.encode() + b"\r\n")
+                    conn.sendall(self.answer(line.decode()).encode() + b"\r\n")
+
+    def answer(self, line):
+        return {"status": STATUS, "health": HEALTH}.get(line, "ok " + line)
 
     def keys(self):
         return re.sub(rb"[a-z ]+\r\n|\r\n", b"", self.got).decode()
@@ -331,31 +333,17 @@ class WalkingRobot(FakeRobot):
         self.mode, self.left, self.polls = "idle", 0, polls
         FakeRobot.__init__(self)
 
-    def _serve(self):
-        conn, _ = self.server.accept()
-        with conn:
-            buf = b""
-            while True:
-                data = conn.recv(4096)
-                if not data:
-                    return
-                buf += data
-                while b"\r\n" in buf:
-                    raw, _, buf = buf.partition(b"\r\n")
-                    line = raw.decode()
-                    self.lines.append(line)
-                    if line.startswith("walk"):
-                        self.mode, self.left = "walk", self.polls if len(line.split()) == 7 else -1
-                    elif line == "stop":
-                        self.mode = "idle"
-                    if line == "status":
-                        if self.left == 0:
-                            self.mode = "idle"
-                        self.left -= 1
-                        reply = STATUS.replace("mode=idle", "mode=" + self.mode)
-                    else:
-                        reply = "ok " + line
-                    conn.sendall(reply.encode() + b"\r\n")
+    def answer(self, line):
+        if line.startswith("walk"):
+            self.mode, self.left = "walk", self.polls if len(line.split()) == 7 else -1
+        elif line == "stop":
+            self.mode = "idle"
+        if line != "status":
+            return "ok " + line
+        if self.left == 0:
+            self.mode = "idle"
+        self.left -= 1
+        return STATUS.replace("mode=idle", "mode=" + self.mode)
 
 
 def console(robot, *lines):

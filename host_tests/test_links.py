@@ -36,15 +36,21 @@ def read_lines(read, until, limit_s=30):
     raise AssertionError("no line starting with %r in %r" % (until, lines))
 
 
-def test_boot_notices_reach_a_late_tcp_client():
+def standing_on_tcp(seconds):
+    """A run served on TCP in a thread, once its robot stands (nobody connected yet)."""
     link = TcpLink(0)
-    sim = Simulation([], seconds=20, link=link)
+    sim = Simulation([], seconds=seconds, link=link)
     runner = threading.Thread(target=sim.run, daemon=True)
     runner.start()
     t_end = time.monotonic() + 30
     while "! standing" not in [n for _, n in sim.notices] and time.monotonic() < t_end:
-        time.sleep(0.05)  # the robot stands up with nobody connected
+        time.sleep(0.05)
     assert "! standing" in [n for _, n in sim.notices]
+    return sim, link, runner
+
+
+def test_boot_notices_reach_a_late_tcp_client():
+    sim, link, runner = standing_on_tcp(20)
     with socket.create_connection(("127.0.0.1", link.port), timeout=10) as s:
         s.settimeout(10)
         s.sendall(b"status\r\n")

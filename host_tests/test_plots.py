@@ -1,13 +1,12 @@
 """The run's plots show what they say: footprints in paths.png, the commands a real-time client
 sent in the Commands panel; the bench plots' titles say what is plotted."""
 import socket
-import threading
 import time
 
 import pytest
 
+from test_links import standing_on_tcp
 from tools.sim import plots
-from tools.sim.links import TcpLink
 from tools.sim.runner import Simulation, parse_script
 from tools.sim.transcript import Transcript
 
@@ -25,13 +24,7 @@ def test_paths_has_footprints(physics):
 
 
 def test_the_client_commands_are_listed():
-    link = TcpLink(0)
-    sim = Simulation([], seconds=30, link=link)
-    runner = threading.Thread(target=sim.run, daemon=True)
-    runner.start()
-    t_end = time.monotonic() + 30
-    while "! standing" not in [n for _, n in sim.notices] and time.monotonic() < t_end:
-        time.sleep(0.05)
+    sim, link, runner = standing_on_tcp(30)
     with socket.create_connection(("127.0.0.1", link.port), timeout=10) as s:
         s.sendall(b"status\r\n")
         time.sleep(0.3)

@@ -6,6 +6,7 @@ import bt_cmd
 from bt_cmd import parse
 from bt_reader import CommandReader
 
+from test_bt_cmd import drain
 from tools.sim.runner import Simulation, parse_script
 
 
@@ -46,15 +47,6 @@ def typed(text, ms_per_char, reader=None, t0=1000, poll_ms=2):
             out += drain(r)
     r.poll(t + 5000)
     return out + drain(r)
-
-
-def drain(r):
-    out = []
-    while True:
-        e = r.next_event()
-        if e is None:
-            return out
-        out.append(e)
 
 
 def test_the_typed_lines_cover_the_help_table():
