@@ -42,8 +42,10 @@ def _sample_at(samples, t):
 def _paths(sim, commands, leg_names, path):
     s = sim.samples
     fig, (ax, key) = plt.subplots(1, 2, figsize=(11, 6.5), gridspec_kw={"width_ratios": [3, 1.3]})
+    stood = next((t for t, text in sim.notices if text == "! standing"), 0.0)
+    walked = [p for p in s if p["t"] >= stood]  # (the boot's stand-up slides the feet outwards)
     for leg, name in enumerate(leg_names):
-        down = [p["feet_m"][leg] for p in s if p["feet_m"][leg][2] < FOOT_DOWN_M]
+        down = [p["feet_m"][leg] for p in walked if p["feet_m"][leg][2] < FOOT_DOWN_M]
         ax.scatter([f[0] for f in down], [f[1] for f in down], s=12, color=LEG_COLOURS[leg],
                    alpha=0.5, linewidths=0, label="%s foot on the floor" % name)
     xs, ys = [p["pos_cm"][0] / 100 for p in s], [p["pos_cm"][1] / 100 for p in s]
