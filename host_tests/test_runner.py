@@ -128,9 +128,9 @@ def test_session_bus_stream(session):
     sim, m = session
     pkts = packets(sim.bus_log)
     syncs = [p for p in pkts if p[4] == 0x83]
-    # besides the frames: torque on at boot before any frame, torque off at the end (the
-    # runner stops main.py like Ctrl-C, which relaxes the robot), and the health monitor's
-    # READs of one servo after a frame
+    # besides the frames: torque on at boot before any frame, and the health monitor's READs
+    # of one servo after a frame; no torque off at the end (the runner stops main.py like
+    # Ctrl-C, which leaves the robot standing, torque on)
     # Before torque on, the boot's baud search: PING + READ of the model number, servo by servo.
     boot = pkts[:24]
     assert [(p[2], p[4]) for p in boot] == [(sid, i) for sid in CFG.servo_ids for i in (1, 2)]
@@ -139,8 +139,8 @@ def test_session_bus_stream(session):
     writes = [p for p in pkts if p[4] == 0x03]
     reads = [p for p in pkts if p[4] == 0x02]
     assert len(syncs) + len(writes) + len(reads) == len(pkts)
-    assert writes == [TORQUE_ON, TORQUE_OFF]
-    assert pkts[0] == TORQUE_ON and pkts[-1] == TORQUE_OFF
+    assert writes == [TORQUE_ON]
+    assert pkts[0] == TORQUE_ON and TORQUE_OFF not in pkts
     assert all(len(p) == 8 and p[2] in CFG.servo_ids for p in reads)
     # Speeds go out only when they change: slow for the stand-up, then full speed; every other
     # frame carries goal positions only.
