@@ -151,15 +151,18 @@ class CommandReader:
                 elif b not in IGNORED:
                     self._word = 0  # a letter no RC app sends: a typed line
                 return
-            if self._keyless and b in IGNORED:
+            if self._crossed:
+                self._unword()  # "w", then "status" or "F": the w was an accessory byte
+            elif self._keyless and b in IGNORED:
                 self._code = _NONE  # "xxx...x": held on (a CR makes it a line: too long)
                 self._add(b, now_ms)
                 return
-            if not (self._crossed or b in KEYS or b in IGNORED):
+            elif not (b in KEYS or b in IGNORED):
                 self._word = 0  # "xyz", "DIR 3 -1": a typed line
                 self._add(b, now_ms)
                 return
-            self._unword()  # "FFF", "LIII", "vF": keys after all; "w", then "status": w is noise
+            else:
+                self._unword()  # "FFF", "LIII", "vF": keys after all
             n = 0
         if n == 0 and (b in KEYS or b in IGNORED):
             c = _letter(b)

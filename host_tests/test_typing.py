@@ -98,6 +98,18 @@ def test_a_lone_accessory_byte_then_a_line_or_keys(ch):
     assert drain(r) == [("cmd", "status", ()), ("key", "F")]
 
 
+@pytest.mark.parametrize("ch", list(b"WwUuVvXx*"))
+def test_a_lone_accessory_byte_then_a_line_starting_with_one(ch):
+    r = CommandReader()
+    r.feed(bytes([ch]), 0)
+    r.poll(60)
+    r.feed(b"walk 1 0 0\r", 100)  # "w" of a whole line, a burst after the lone byte
+    r.feed(bytes([ch]), 200)
+    r.poll(260)
+    r.feed(b"WALK 1 0 0\r", 300)
+    assert drain(r) == [("cmd", "walk", (1.0, 0.0, 0.0))] * 2
+
+
 def test_accessory_bytes_as_a_line_are_a_line():
     assert typed("x" * 300 + "\r", 0) == [("err", "line too long (max 80)")]
     r = CommandReader()
