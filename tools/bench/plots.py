@@ -63,8 +63,8 @@ def plots(r, out):
     ax.plot(x, [row["world_cm"] for row in rows], "^-",
             label="twin: the foot's travel over the floor")
     ax.annotate("the planted foot moves about 1 cm over the floor:\nit drags, the body is "
-                "pushed back instead", (x[2], rows[2]["world_cm"]), xytext=(0, 22),
-                textcoords="offset points", ha="center", fontsize=8, color="tab:green")
+                "pushed back instead", (x[-1], rows[-1]["world_cm"]), xytext=(0, 16),
+                textcoords="offset points", ha="right", fontsize=8, color="tab:green")
     _finish(fig, ax, "set point (cm)", "foot travel (cm)",
             "One leg: foot travel vs set point (thesis table 4.1)", out, "leg.png")
 
