@@ -36,15 +36,21 @@ def read_lines(read, until, limit_s=30):
     raise AssertionError("no line starting with %r in %r" % (until, lines))
 
 
-def test_boot_notices_reach_a_late_tcp_client():
+def standing_on_tcp(seconds):
+    """A run served on TCP in a thread, once its robot stands (nobody connected yet)."""
     link = TcpLink(0)
-    sim = Simulation([], seconds=20, link=link)
+    sim = Simulation([], seconds=seconds, link=link)
     runner = threading.Thread(target=sim.run, daemon=True)
     runner.start()
     t_end = time.monotonic() + 30
     while "! standing" not in [n for _, n in sim.notices] and time.monotonic() < t_end:
-        time.sleep(0.05)  # the robot stands up with nobody connected
+        time.sleep(0.05)
     assert "! standing" in [n for _, n in sim.notices]
+    return sim, link, runner
+
+
+def test_boot_notices_reach_a_late_tcp_client():
+    sim, link, runner = standing_on_tcp(20)
     with socket.create_connection(("127.0.0.1", link.port), timeout=10) as s:
         s.settimeout(10)
         s.sendall(b"status\r\n")
@@ -100,3 +106,44 @@ def test_serial_port_served_in_real_time():
     assert lines[-1] == b"! walk done: 1 cycle"
     assert walk_s * 0.9 <= walked <= walk_s + 1.0, (walked, walk_s)  # on the wall clock
     assert "REPL" not in out and "sim " in out
+
+
+def _twin(*args):
+    return subprocess.run([sys.executable, "-m", "tools.sim", "--seconds", "5", *args], cwd=ROOT,
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_a_second_twin_on_a_busy_tcp_port_is_refused_clearly():
+    holder = socket.socket()
+    holder.bind(("127.0.0.1", 0))
+    holder.listen(1)
+    port = holder.getsockname()[1]
+    try:
+        res = _twin("--tcp", str(port))
+    finally:
+        holder.close()
+    assert res.returncode == 3, res.stderr
+    assert res.stderr.strip() == "error: port %d in use by another program (another twin?)" % port
+    assert "Traceback" not in res.stderr and "listening" not in res.stdout
+
+
+def test_a_second_twin_on_a_served_serial_port_is_refused_clearly():
+    pytest.importorskip("serial")
+    from tools.sim.links import PortBusy, SerialLink
+    master, slave = os.openpty()
+    path = os.ttyname(slave)
+    first = SerialLink(path)
+    try:
+        with pytest.raises(PortBusy, match="in use by another program"):
+            SerialLink(path)
+        res = _twin("--serial", path)
+        assert res.returncode == 3, res.stderr
+        assert res.stderr.strip() == ("error: serial port %s in use by another program "
+                                      "(another twin?)" % path)
+        assert "serving" not in res.stdout
+        first.close()  # once the first twin is gone the port is free again
+        SerialLink(path).close()
+    finally:
+        first.close()
+        os.close(master)
+        os.close(slave)

@@ -2,18 +2,20 @@
 import argparse
 import os
 import select
-import shutil
-import socket
 import sys
 import threading
 import time
 
-from tools.console_text import (KEY_NAMES, KEYMAP, LEAVE, KeyRepeat, live_line, parse_status,
-                                split_keys, wrap_reply)
+from tools.console_link import LinkError, SerialPort, TcpPort, open_port
+from tools.console_screen import PROMPT, Screen
+from tools.console_text import KEY_NAMES, KEYMAP, LEAVE, KeyRepeat, live_line, parse_status, split_keys
+
+__all__ = ["Console", "LinkError", "PROMPT", "Screen", "SerialPort", "TcpPort", "main", "open_port"]
 
 EOL = b"\r\n"
-PROMPT = "> "
 LIVE_PERIOD_S = 1.0    # `status` poll period of the live line
+MOVING = ("walk", "pose")  # modes a robot is left in when the console quits: said, never silent
+FINISH_WAIT_S = 120.0  # quitting during a walk with cycles, a pose or a turn: wait this long at most
 HISTORY = os.path.expanduser("~/.quadruped_console_history")
 HELP = """console commands (anything else goes to the robot as typed):
   :keys   key mode: arrows or WASD drive (F B L R, repeated while held; S on release),
@@ -21,146 +23,6 @@ HELP = """console commands (anything else goes to the robot as typed):
           (shifted) are sent as they are, Esc or Enter leaves key mode
   :live   toggle the live status line (a `status` poll every second)
   :quit   leave (or Ctrl-D)"""
-
-
-# ---- the link -----------------------------------------------------------------------------
-
-class LinkError(Exception):
-    """Nothing to talk to: the message says what and what to do."""
-
-
-class TcpPort:
-    """The twin's Bluetooth UART served by `python -m tools.sim --tcp PORT`."""
-
-    def __init__(self, address, wait=0.0):
-        host, _, port = address.rpartition(":")
-        host = host or "127.0.0.1"
-        deadline = time.monotonic() + wait
-        while True:
-            try:
-                self.sock = socket.create_connection((host, int(port)), timeout=2.0)
-                break
-            except OSError as e:
-                if time.monotonic() >= deadline:
-                    raise LinkError("nothing is listening on %s:%s (%s); start the twin with "
-                                    "`python -m tools.sim --tcp %s`" % (
-                                        host, port, e.strerror or e, port)) from None
-                time.sleep(0.1)
-        self.sock.settimeout(0.1)
-
-    def write(self, data):
-        self.sock.sendall(data)
-
-    def read(self):
-        """Bytes received (b'' if none yet); None once the other end closed."""
-        try:
-            data = self.sock.recv(4096)
-        except socket.timeout:
-            return b""
-        except OSError:
-            return None
-        return data or None
-
-    def close(self):
-        self.sock.close()
-
-
-class SerialPort:
-    """A real board: the Bluetooth module's serial port (e.g. /dev/rfcomm0, COM5)."""
-
-    def __init__(self, device, baud):
-        import serial  # pyserial, only needed for a real board
-        try:
-            self.ser = serial.Serial(device, baud, timeout=0.1)
-        except (serial.SerialException, OSError) as e:
-            raise LinkError("cannot open %s: %s" % (device, e)) from None
-
-    def write(self, data):
-        self.ser.write(data)
-
-    def read(self):
-        return self.ser.read(256)
-
-    def close(self):
-        self.ser.close()
-
-
-def open_port(args):
-    if args.tcp:
-        return TcpPort(args.tcp, args.connect_wait)
-    return SerialPort(args.serial, args.baud)
-
-
-# ---- the terminal ---------------------------------------------------------------------------
-
-def _readline_state():
-    """(the line being typed, how far the cursor is from its end) while input() waits."""
-    try:
-        import ctypes
-        import readline
-        buf = readline.get_line_buffer()
-        point = ctypes.c_int.in_dll(ctypes.CDLL(readline.__file__), "rl_point").value
-        return buf, max(0, len(buf) - point)
-    except (ImportError, OSError, ValueError):
-        return "", 0
-
-
-class Screen:
-    """Prints reply lines above the line being typed (and the live line in the terminal's
-    last row, outside the scrolling region). Plain lines when not on a terminal."""
-
-    def __init__(self, out, tty, wrap):
-        self.out, self.tty, self.wrap = out, tty, wrap
-        self.lock = threading.RLock()
-        self.footer = None  # None: the prompt of readline; else the key-mode line
-        self.reading = False
-        self.live = None
-        self.rows = 0
-
-    def width(self):
-        return max(40, shutil.get_terminal_size().columns - 1)
-
-    def show(self, line, wrap=True):
-        """Print one line from the robot (wrapped if long), or the console's own text (wrap=False)."""
-        lines = wrap_reply(line, self.width()) if self.wrap and wrap else line.split("\n")
-        with self.lock:
-            if self.tty and self.reading:
-                self.out.write("\r\x1b[K")
-            self.out.write("".join(s + "\n" for s in lines))
-            self._redraw_footer()
-            self.out.flush()
-
-    def _redraw_footer(self):
-        if not (self.tty and self.reading):
-            return
-        if self.footer is not None:
-            self.out.write("\r\x1b[K" + self.footer)
-            return
-        buf, back = _readline_state()
-        self.out.write(PROMPT + buf + ("\x1b[%dD" % back if back else ""))
-
-    def set_footer(self, text):
-        with self.lock:
-            self.footer = text[:self.width()]
-            self.out.write("\r\x1b[K" + self.footer)
-            self.out.flush()
-
-    def set_live(self, text):
-        """Show `text` in the last row (None: give the row back to the scrolling region)."""
-        if not self.tty:
-            return
-        with self.lock:
-            rows = shutil.get_terminal_size().lines
-            if text is None:
-                if self.live is not None:
-                    self.out.write("\x1b7\x1b[r\x1b[%d;1H\x1b[K\x1b8" % rows)
-                self.live = None
-            elif (text, rows) != (self.live, self.rows):
-                if self.live is None or rows != self.rows:  # make room, then fence the row off
-                    self.out.write("\n\x1b[A\x1b7\x1b[1;%dr\x1b8" % (rows - 1))
-                self.live, self.rows = text, rows
-                self.out.write("\x1b7\x1b[%d;1H\x1b[K%s\x1b8" % (rows, text[:self.width()]))
-            self.out.flush()
 
 
 class Console:
@@ -174,6 +36,9 @@ class Console:
         self.live_on = live
         self.lines = 0
         self.closed = False
+        self.asked = None      # the last status asked for by ask_status() (parsed)
+        self.answered = threading.Event()
+        self.endless = False   # the last motion sent runs until stopped (a walk without cycles)
         threading.Thread(target=self._read, daemon=True).start()
         threading.Thread(target=self._poll_live, daemon=True).start()
 
@@ -184,6 +49,9 @@ class Console:
                 self.after_key = True
 
     def send_line(self, text, who="user"):
+        words = text.replace(",", " ").split()
+        if who == "user" and words and words[0].lower() in ("walk", "pose", "turn", "stand"):
+            self.endless = words[0].lower() == "walk" and (len(words) < 7 or float_or(words[6]) == 0)
         with self.write_lock:
             # a key followed by letters would read as one line ("Fstatus"): end the key first
             self.port.write((EOL if self.after_key else b"") + text.encode("ascii", "replace") + EOL)
@@ -211,6 +79,10 @@ class Console:
             with self.write_lock:
                 who = self.sent.pop(0)[0] if self.sent else "user"
         fields = parse_status(text)
+        if fields is not None and who == "ask":
+            self.asked = fields
+            self.answered.set()
+            return
         if fields is not None and self.live_on:
             self.screen.set_live(live_line(fields))
         if fields is None or who != "live":
@@ -239,6 +111,36 @@ class Console:
         while seen != self.lines and not self.closed:
             seen = self.lines
             time.sleep(seconds)
+
+    def ask_status(self, timeout=2.0):
+        """The robot's status now (parsed, not printed), or None without an answer."""
+        self.answered.clear()
+        self.send_line("status", "ask")
+        return self.asked if self.answered.wait(timeout) else None
+
+    def leave(self, hurry=False):
+        """Before quitting: a robot still walking is not left behind silently. A walk without
+        cycles (and anything, in a hurry: Ctrl-C) is stopped; a walk with cycles, a pose or a
+        turn is waited for (Ctrl-C stops it)."""
+        fields = None if self.closed else self.ask_status()
+        mode = fields and fields.get("mode")
+        if mode not in MOVING:
+            return
+        try:
+            if not (hurry or self.endless):
+                self.screen.show("the robot is still moving (mode %s): waiting for it to finish "
+                                 "(Ctrl-C stops it)" % mode, wrap=False)
+                deadline = time.monotonic() + FINISH_WAIT_S
+                while time.monotonic() < deadline and not self.closed:
+                    time.sleep(LIVE_PERIOD_S)
+                    fields = self.ask_status()
+                    if fields is None or fields.get("mode") not in MOVING:
+                        return
+        except KeyboardInterrupt:
+            pass
+        self.screen.show("the robot is still moving (mode %s): sending stop" % mode, wrap=False)
+        self.send_line("stop")
+        self.wait_quiet(0.5, replies_within=3.0)
 
     def prompt_loop(self):
         """Line mode: readline prompt with history; `:` lines are the console's own."""
@@ -322,6 +224,13 @@ class Console:
             self.screen.out.flush()
 
 
+def float_or(word, default=None):
+    try:
+        return float(word)
+    except ValueError:
+        return default
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(prog="python -m tools.console", description=__doc__)
     where = ap.add_mutually_exclusive_group(required=True)
@@ -355,8 +264,9 @@ def main(argv=None):
                 con.send_line(line.rstrip("\r\n"))
                 time.sleep(0.05)
             con.wait_quiet(args.wait)
+        con.leave()
     except KeyboardInterrupt:
-        pass
+        con.leave(hurry=True)
     finally:
         con.closed = True
         port.close()
