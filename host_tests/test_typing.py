@@ -15,6 +15,8 @@ def _value(spec):
     if len(spec) == 2:
         allowed = spec[1]
         return "walk" if allowed is None else str(allowed[-1])
+    if len(spec) == 4:  # words or a number: battery 3s|4s|VOLTS
+        return "%g" % (spec[3] - 0.5)
     _, lo, hi, _, whole = spec
     if whole:
         return str(max(lo, min(hi, 12 if hi >= 12 else hi)))
