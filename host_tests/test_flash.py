@@ -159,12 +159,14 @@ def test_version_mismatch_is_refused(rig, monkeypatch, capsys):
     assert not any("_mpy" in " ".join(c) for c in rig.calls())
 
 
-def test_dry_run_changes_nothing(rig, capsys):
-    assert rig.deploy("--dry-run", "--port", "/dev/ttyACM7") == 0
+def test_dry_run_changes_nothing(rig, tmp_path, capsys):
+    port = tmp_path / "ttyACM7"  # a device node stands there
+    port.write_text("")
+    assert rig.deploy("--dry-run", "--port", str(port)) == 0
     out = capsys.readouterr().out
     assert rig.files() == {}
     # only the read-only queries, through `resume` (no soft reset: the watchdog's feeder survives)
-    assert all(c[:4] == ["connect", "/dev/ttyACM7", "resume", "exec"] for c in rig.calls())
+    assert all(c[:4] == ["connect", str(port), "resume", "exec"] for c in rig.calls())
     assert "mpy-cross" in out and "-march=armv7emsp" in out and " -O3 " in out  # no line tables: less heap
     assert "would run" in out and ":gait.mpy" in out and ":main.py" in out and "reset" in out
 
@@ -183,6 +185,25 @@ def test_missing_board_gives_hint(rig, monkeypatch, capsys):
     assert rig.deploy() == 1
     err = capsys.readouterr().err
     assert "no device found" in err and "--port /dev/ttyACM0" in err
+
+
+def test_a_port_path_with_no_device_is_named_before_mpremote_runs(rig, tmp_path, tools_bin, capsys):
+    gone = str(tmp_path / "ttyACM0")
+    for port in (gone, "port:" + gone):
+        for extra in ((), ("--frozen",), ("--dry-run",)):
+            assert rig.deploy("--port", port, *extra) == 1
+            err = capsys.readouterr().err.strip()
+            assert err == ("error: no device at %s: is the board plugged into its USB OTG port? "
+                           "`mpremote connect list` shows the ports" % gone)
+            assert rig.calls() == [] and rig.files() == {}  # mpremote never ran
+    install, tool_calls = tools_bin
+    install("dfu-util")
+    build = image(tmp_path, "firmware.dfu")
+    assert rig.deploy("--image", str(build / "firmware.dfu"), "--port", gone, "--boot-wait", "0") == 1
+    assert len(tool_calls()) == 1 and "no device at " + gone in capsys.readouterr().err  # flashed, then named
+    assert not any("cp" in c for c in rig.calls()) and rig.files() == {}
+    assert flash_plan.missing_port("COM5", lambda p: False) is None  # not a path: mpremote's to judge
+    assert flash_plan.missing_port(None, lambda p: False) is None
 
 
 def test_missing_mpremote_and_missing_pin_map(rig, tmp_path, capsys):

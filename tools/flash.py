@@ -33,6 +33,7 @@ from the REPL, warns with the fix when the heap is below budget, and resets the 
 import argparse
 import hashlib
 import json
+import os
 import shlex
 import shutil
 import subprocess
@@ -45,8 +46,8 @@ if __package__ in (None, ""):  # run as a script: python tools/flash.py
 from tools import flash_image  # noqa: E402
 from tools.flash_plan import (  # noqa: E402,F401 - the tool's API, as the tests and bench_ram use it
     HASH_QUERY, HEAP, HEAP_FREE_MIN, HEAP_LOW_MIN, HEAP_SIZE_QUERY, MANIFEST, MPY_FLAGS, SOURCE_ONLY,
-    STATUS_QUERY, VERSION_QUERY, build_plan, check_mpy, find_sources, heap_warning, mp, mpremote_commands,
-    mpy_heap_problem, parse_heap, parse_mpy_cross_version, parse_mpy_version, plan_deploy)
+    STATUS_QUERY, VERSION_QUERY, build_plan, check_mpy, find_sources, heap_warning, missing_port, mp,
+    mpremote_commands, mpy_heap_problem, parse_heap, parse_mpy_cross_version, parse_mpy_version, plan_deploy)
 
 REPO = Path(__file__).resolve().parent.parent
 HINT = ("hint: is the board plugged in? (On the STM32F4 Discovery MicroPython talks over the micro-USB port CN5;\n"
@@ -83,6 +84,13 @@ def run(cmd, board=True):
     return p.stdout
 
 
+def check_port(port):
+    """Before the first mpremote contact: a --port path that does not exist is an error of its own."""
+    problem = missing_port(port, os.path.exists)
+    if problem:
+        raise RuntimeError(problem)
+
+
 def query(cmd, dry_run):
     """A read-only board query. In a dry run a board that does not answer is not an error: returns None."""
     try:
@@ -109,6 +117,8 @@ def deploy(a):
         return 1
     build_dir = Path(a.build_dir).resolve()
     build_dir.mkdir(parents=True, exist_ok=True)
+    if not a.image:  # with --image the board appears at its port only once flashed
+        check_port(a.port)
     if a.image or a.frozen:
         return deploy_frozen(a, base, sources, build_dir)
     mpy_cross = None
@@ -150,7 +160,8 @@ def deploy_frozen(a, base, sources, build_dir):
             else:
                 run(cmd, board=False)
         if not a.dry_run:
-            wait_for_board(base, a.boot_wait)
+            wait_for_board(base, a.boot_wait, a.port)
+        check_port(a.port)
     answer = query(mp(base, "exec", flash_image.FROZEN_QUERY), a.dry_run)
     frozen = flash_image.parse_frozen(answer) if answer is not None else set(flash_image.PROBE)
     if "robot_config" not in frozen:
@@ -198,7 +209,7 @@ def apply(steps, base, build_dir, a):
     return 0
 
 
-def wait_for_board(base, seconds):
+def wait_for_board(base, seconds, port=None):
     """After flashing: retry until MicroPython answers on the REPL (the board resets meanwhile)."""
     print(f"waiting up to {seconds:g} s for MicroPython to answer")
     deadline = time.monotonic() + seconds
@@ -207,6 +218,7 @@ def wait_for_board(base, seconds):
             return run(mp(base, "exec", "print(1)"))
         except BoardError:
             if time.monotonic() > deadline:
+                check_port(port)
                 raise
             time.sleep(1)
 

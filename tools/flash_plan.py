@@ -167,6 +167,17 @@ def mp(base, *args):
     return [*base, *args] if args[:1] == ("reset",) else [*base, "resume", *args]
 
 
+def missing_port(port, exists):
+    """--port names a device path (/dev/ttyACM0, port:/dev/ttyACM0) that is not there -> the error, else None.
+
+    mpremote's own message for it says the port "may be in use by another program"."""
+    path = port[5:] if port and port.startswith("port:") else port
+    if not path or not path.startswith("/") or exists(path):
+        return None
+    return (f"no device at {path}: is the board plugged into its USB OTG port? "
+            "`mpremote connect list` shows the ports")
+
+
 def mpremote_commands(steps, base, manifest_file):
     """Turn steps into mpremote command lines: all file operations chained with '+', then the reset."""
     chain = []
