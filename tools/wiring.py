@@ -43,7 +43,7 @@ NOTES = [
     "RX-28: 12-18.5 V (14.8 V recommended). Stall 1.9 A each at 18.5 V: 12 x 1.9 = 22.8 A worst case.",
     "Feed each leg's chain of 3 servos from the pack's distribution point; 120 ohm across D+/D- at the far end.",
     "A 5 V MAX485 would drive 5 V into PC7 (also the CS43L22 audio DAC's MCLK): use a 3.3 V part or a divider.",
-    "PB6 (SCL) and PB9 are the CS43L22 audio DAC's I2C (0x4A); PB10 is the microphone's clock: I2C2 (PB10/PB11) is not free.",
+    "PB6 (SCL) is shared with the CS43L22 audio DAC (0x4A, harmless). I2C2 (PB10/PB11, IMU_I2C = 2) also works.",
 ]
 ROW = 22   # pin pitch
 HEAD = 46  # title block height
