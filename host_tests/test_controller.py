@@ -604,18 +604,18 @@ def test_clock_gaps_count_as_overruns():
     r.now += 40 * 5  # four ticks lost between two that ran
     r.ctl.tick()
     assert r.ctl.overruns == 4
-    r.now += 79  # late but not a whole tick lost
+    r.now += 79  # no whole tick lost, but this one starts 39 ms late
     r.ctl.tick()
-    assert r.ctl.overruns == 4
-    r.tick(10)
-    assert r.ctl.overruns == 4
-    assert "overruns=4 " in r.reply("status")
+    assert r.ctl.overruns == 5
+    r.tick(10)  # on time again (the timer's phase is taken from the late tick)
+    assert r.ctl.overruns == 5
+    assert "overruns=5 " in r.reply("status")
     assert r.reply("rate 50") == "ok rate 50 Hz"
     r.tick(5)  # 20 ms apart now: no overrun
-    assert r.ctl.overruns == 4
+    assert r.ctl.overruns == 5
     r.now += 60
     r.ctl.tick()
-    assert r.ctl.overruns == 6
+    assert r.ctl.overruns == 7
 
 
 # ---------------------------------------------------------------- a fault inside the tick
