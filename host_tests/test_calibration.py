@@ -225,10 +225,10 @@ def test_scripted_servo_faults_in_the_simulator():
 
 def test_rate_is_refused_when_the_bus_cannot_carry_it(tmp_path):
     rig = Rig(tmp_path)
-    # 57600 baud: goal frame 7.6 ms + health read 3.6 ms, or goal+speed frame 11.8 ms, + 6 ms
+    # 57600 baud: goal frame 7.6 ms + health read 3.6 ms, or goal+speed frame 11.8 ms, + 8 ms
     # compute fits 20 ms but not 10 ms
     assert rig.say("rate 100") == (
-        "err rate 100 Hz needs 17806 us per tick at 57600 baud (compute 6000 + bus 11806: goal "
+        "err rate 100 Hz needs 19842 us per tick at 57600 baud (compute 8036 + bus 11806: goal "
         "frame 7639 + health read 3626, or goal+speed frame 11806) but the period is 10000 us; "
         "send 'baud 1000000' first")
     assert rig.ctl.cfg.tick_hz == 25

@@ -181,7 +181,7 @@ ERRORS = [
     ("gait hop", "err gait must be dualpod|crawl|trot"),
     ("torque maybe", "err torque must be on|off"),
     ("rate 30", "err hz must be 25|50|100"),
-    ("rate 100", "err rate 100 Hz needs 17806 us per tick at 57600 baud (compute 6000 + bus 11806: "
+    ("rate 100", "err rate 100 Hz needs 19842 us per tick at 57600 baud (compute 8036 + bus 11806: "
                  "goal+speed frame 11806) but the period is 10000 us; send 'baud 1000000' first"),
     ("help dance", "err unknown command 'dance' (try help)"),
 ]

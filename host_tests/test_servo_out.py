@@ -107,6 +107,14 @@ def test_speeds_are_written_only_when_they_change():
 def test_budget_figures():
     assert baud.budget(50, 57600, True) is None
     assert baud.budget(100, 1000000, True) is None
-    assert baud.budget(100, 57600, True).startswith("rate 100 Hz needs 17806 us per tick")
+    assert baud.budget(100, 57600, True).startswith("rate 100 Hz needs 19842 us per tick")
+
+
+def test_the_compute_budget_allows_25_and_50_hz_at_57600_and_100_hz_at_1_mbps():
+    """The rates the measured worst tick (COMPUTE_BUDGET_US) leaves room for, health read on or off."""
+    for health in (True, False):
+        assert [hz for hz in (25, 50, 100) if baud.budget(hz, 57600, health) is None] == [25, 50]
+        assert [hz for hz in (25, 50, 100) if baud.budget(hz, 1000000, health) is None] == [25, 50, 100]
+    # (50 Hz at 57600 is tight: the goal+speed frame and the budget leave 158 us of the 20 ms)
     assert rx28.wire_us(rx28.sync_write_len(12, 2), 57600) == 7639  # 44 bytes
     assert rx28.wire_us(rx28.sync_write_len(12, 4), 57600) == 11806  # 68 bytes
