@@ -1,16 +1,13 @@
 """Scripted controller sessions on a fake clock; runs unchanged on CPython and MicroPython.
 
 Used by the differential tests (CPython vs the MicroPython VM must give byte-identical servo
-frames and reply lines) and by the tick benchmark (heap bytes and VM time per tick)."""
-import gc
-
+frames and reply lines) and by the tick benchmark's sessions (tools/bench_sessions.py)."""
 import health
 import heading
 import mpu6050
 import steer
 import rx28
 import rx28_bus
-from compat import ticks_us, ticks_diff
 from controller import Controller
 from phone import Phone
 from robot_config import RobotConfig
@@ -43,19 +40,6 @@ HELD = {
                        (0.1, b"walk 2.5 0 0 3 60 16\r\n"), (5.0, None)),
 }
 SCENARIOS.update(HELD)
-# Benchmark scenarios: the commands that keep the robot busy while its ticks are measured
-# (the next one is sent, outside the measurement, whenever the robot is idle).
-BENCH = {
-    "standing": (),
-    "walking": (b"walk 2.5 0 0 3 30\r\n",),
-    "turning": (b"walk 2 0 6 3 30\r\n",),
-    "posing": (b"pose 1 -1 0.5 12 5 -4 10\r\n", b"pose -1 1 -0.5 -12 -5 4 10\r\n"),
-    "trotting": (b"gait trot\r\n", b"walk 2.5 0 0 3 30\r\n"),
-    # The heading hold on (a DriftIMU turning 1 deg/s once walking: a correction every segment).
-    "walking held": (b"walk 2.5 0 0 3 30\r\n",),
-    "trotting held": (b"gait trot\r\n", b"walk 2.5 0 0 3 30\r\n"),
-}
-
 
 class RecordingUART:
     """Servo or Bluetooth UART that keeps what was written (or only counts it)."""
@@ -169,14 +153,17 @@ def attach_imu(ctl):
     return chip
 
 
-def make(keep_frames=True, hz=25, with_health=False):
+def make(keep_frames=True, hz=25, with_health=False, uart=None):
     """A controller and its phone layer, standing up, on a fake clock with recording bus and replies.
 
-    with_health: the per-tick health READ on, as main.py builds it, with servos that answer."""
+    with_health: the per-tick health READ on, as main.py builds it, with servos that answer
+    (uart: those servos' UART instead of a ServoUART)."""
     cfg = RobotConfig()
     cfg.tick_hz = hz
     clock = FakeClock()
-    uart = ServoUART() if with_health else RecordingUART(keep_frames)
+    with_health = with_health or uart is not None
+    if uart is None:
+        uart = ServoUART() if with_health else RecordingUART(keep_frames)
     bus = rx28_bus.Bus(uart, NullPin(), cfg.servo_baud)
     replies = []
     ctl = Controller(cfg, bus, replies.append, clock.now, clock.us)
@@ -216,40 +203,3 @@ def run_scenario(name):
 
 def hexlify(b):
     return "".join("%02x" % x for x in b)
-
-
-def bench_tick(name, hz=25, ticks=250, warmup=100):
-    """Heap bytes and clock microseconds per control tick while doing BENCH[name], the
-    controller built as main.py builds it (health read on).
-
-    The collector is paused while measuring, so gc.mem_alloc() differences count every
-    byte the ticks allocate; command parsing between ticks is not counted."""
-    ctl, phone, clock, uart, replies = make(keep_frames=False, hz=hz, with_health=True)
-    chip = attach_imu(ctl) if name.endswith(" held") else None
-    advance(ctl, phone, clock, 3.5 if chip else 2.7)  # with an IMU: its bias at rest too
-    phone.timeout_ms = 0  # no deadman: the scenario runs without input
-    commands = BENCH[name]
-    period = 1000 // hz
-    sent = 0
-    heap = 0
-    us = 0
-    for i in range(warmup + ticks):
-        if commands and ctl.mode == "idle":
-            phone.feed(commands[sent % len(commands)], clock.ms)
-            sent += 1
-            if chip is not None:
-                chip.rate = 131
-        clock.ms += period
-        gc.collect()
-        gc.disable()
-        a = gc.mem_alloc()
-        t0 = ticks_us()
-        ctl.tick()
-        dt = ticks_diff(ticks_us(), t0)
-        b = gc.mem_alloc()
-        gc.enable()
-        if i >= warmup:
-            heap += b - a
-            us += dt
-    return {"heap_bytes_per_tick": heap / ticks, "vm_us_per_tick": us / ticks,
-            "mode": ctl.mode, "errors": ctl.errors, "frames": uart.count}
