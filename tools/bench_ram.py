@@ -38,6 +38,7 @@ BUDGET_FROZEN = 30 * 1024
 BUDGET_TICK = 600        # heap bytes allocated per tick, every scenario, 25 and 100 Hz
 # main.py collects right after a tick when less than this is free
 GC_RESERVE = int(re.search(r"^GC_RESERVE = (\d+)", open(os.path.join(FIRMWARE, "main.py")).read(), re.M).group(1))
+RAMBOARD = ("ramboard.py", "ramboard_devices.py", "rx28_model.py")  # the VM's board model
 BOOT_MS = 3000           # torque on + the 2.5 s stand-up, then the scenario starts
 
 # Kept-heap points: (name, commands [(t_ms, line)], stop_ms). Times from boot.
@@ -164,7 +165,8 @@ def _setup_chunk(scripts):
 
 def _run(chunks, files, binfiles, timeout=600):
     files = dict(files)
-    files["/rb/ramboard.py"] = open(os.path.join(ROOT, "tools", "ramboard.py")).read()
+    for name in RAMBOARD:
+        files["/rb/" + name] = open(os.path.join(ROOT, "tools", name)).read()
     with tempfile.TemporaryDirectory() as empty:  # no firmware sources, no stubs: only what is deployed
         res = mpvm.run(chunks, files=files, binfiles=binfiles, timeout=timeout,
                        extra_dirs={"/rb": empty, "/fw": empty, "/stubs": empty})

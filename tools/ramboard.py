@@ -2,13 +2,17 @@
 
 Runs under MicroPython (the npm WebAssembly VM), installed as the `machine` and `time` modules
 before firmware/main.py runs unmodified. Every object the model hands out (pins, UARTs, the timer,
-the watchdog, the phone's bytes) exists before the baseline is taken, and its methods allocate
-nothing (check() proves it), so the heap figures are the firmware's alone. The timer fires the
-firmware's tick from sleep_ms() on simulated time; each tick is measured with the collector
-paused. tools/bench_ram.py drives it from the top level, where this VM's collector frees."""
+the watchdog, the phone's bytes: tools/ramboard_devices.py, tools/rx28_model.py) exists before the
+baseline is taken, and its methods allocate nothing (check() proves it), so the heap figures are
+the firmware's alone. The timer fires the firmware's tick from sleep_ms() on simulated time; each
+tick is measured with the collector paused. tools/bench_ram.py drives it from the top level, where
+this VM's collector frees."""
 import gc
 import sys
 from array import array
+
+import ramboard_devices as dev
+from rx28_model import ServoUART
 
 _MASK = (1 << 30) - 1  # the board's 30-bit tick counters (1 << 30 itself is no small int)
 _HALF = 1 << 29
@@ -32,13 +36,11 @@ BASE = array("i", [0, 0])                     # baseline heap, last measured hea
 now_us = 0
 seg = -1
 seg_start = 0
-next_tick_us = 0
-period_us = 40000
+seg_errs = 0
 script = ()       # ((t_ms, kind, data), ...): kind 0 send bytes, 1 begin segment, 2 stop, 3 call HOOKS[data]()
 HOOKS = {}        # name -> function, for tests that act on the board at a scripted time
 script_i = 0
 MAIN = None       # main.py's globals while it runs
-echo = False      # print what the robot says (debugging the scenarios; allocates)
 
 
 # ---- the `time` module ----
@@ -71,19 +73,29 @@ def sleep(s):
 
 def sleep_ms(ms):
     """Simulated time passes: the timer ticks, the phone's scripted bytes arrive, Stop at the end."""
-    global now_us, next_tick_us
+    global now_us
     end = now_us + ms * 1000
-    while next_tick_us <= end:
-        if next_tick_us > now_us:
-            now_us = next_tick_us
-        next_tick_us += period_us
+    while TIMER.next_us <= end:
+        if TIMER.next_us > now_us:
+            now_us = TIMER.next_us
+        TIMER.next_us += TIMER.period_us
         TIMER.fire()
     now_us = end
     _run_script()
 
 
+def _now_us():
+    return now_us
+
+
+def _end_segment(a):
+    if seg >= 0:
+        SEG_ALL[seg] += a - seg_start
+        SEG_ERRS[seg] += BT.errors - seg_errs
+
+
 def _run_script():
-    global script_i, seg, seg_start
+    global script_i, seg, seg_start, seg_errs
     t = now_us // 1000
     while script_i < len(script) and script[script_i][0] <= t:
         ev = script[script_i]
@@ -94,332 +106,38 @@ def _run_script():
             HOOKS[ev[2]]()
         else:
             a = gc.mem_alloc()
-            if seg >= 0:
-                SEG_ALL[seg] += a - seg_start
+            _end_segment(a)
             if ev[1] == 2:
                 raise Stop()
             seg = ev[2]
             seg_start = a
+            seg_errs = BT.errors
+
+
+def _on_tick(a, d):
+    """After each tick (heap at its start a, d bytes allocated in it): the segment's figures."""
+    if seg >= 0:
+        SEG_TICKS[seg] += 1
+        SEG_BYTES[seg] += d
+        if d > SEG_MAX[seg]:
+            SEG_MAX[seg] = d
 
 
 # ---- the `machine` module ----
 
-class _Pin:
-    def __init__(self, name):
-        self.name = name
-        self.level = 0
-
-    def init(self, *a, **kw):
-        pass
-
-    def value(self, v=None):
-        if v is None:
-            return self.level
-        self.level = 1 if v else 0
-
-    def on(self):
-        self.level = 1
-
-    def off(self):
-        self.level = 0
-
-    def irq(self, *a, **kw):
-        return None
-
-
-class _PinClass:
-    """machine.Pin: the pin constants, and Pin(name, ...) -> the pin made at setup (no allocation
-    on the board either: stm32 pins live in flash)."""
-    IN = 0
-    OUT = 1
-    OPEN_DRAIN = 2
-    PULL_UP = 1
-    PULL_DOWN = 2
-    IRQ_RISING = 1
-    IRQ_FALLING = 2
-
-    def __init__(self):
-        self.pins = {}
-
-    def __call__(self, name, *a, **kw):
-        p = self.pins.get(name)
-        if p is None:
-            raise ValueError("ramboard: pin %s not made at setup" % name)
-        return p
-
-    def make(self, name):
-        self.pins[name] = _Pin(name)
-
-
-class _UART:
-    """What both UARTs do alike: nothing, at once."""
-
-    def init(self, *a, **kw):
-        pass
-
-    def _serve(self, src, end, buf):
-        """readinto(): src[pos:end] into buf, as much as fits -> count, None when nothing is left."""
-        k = end - self.pos
-        if k <= 0:
-            return None
-        if k > len(buf):
-            k = len(buf)
-        p = self.pos
-        for i in range(k):
-            buf[i] = src[p + i]
-        self.pos = p + k
-        return k
-
-    def flush(self):
-        pass
-
-    def txdone(self):
-        return True
-
-    def irq(self, *a, **kw):
-        return None
-
-    def deinit(self):
-        pass
-
-
-class _PhoneUART(_UART):
-    """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out."""
-
-    def __init__(self):
-        self.data = b""
-        self.pos = 0
-        self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
-
-    def arrive(self, data):
-        self.data = data
-        self.pos = 0
-
-    def any(self):
-        return len(self.data) - self.pos
-
-    def readinto(self, buf, n=-1):
-        self.last_buf = buf
-        return self._serve(self.data, len(self.data), buf)
-
-    def write(self, text):
-        if seg >= 0 and isinstance(text, str) and (text.startswith("err") or text.startswith("! fault")):
-            SEG_ERRS[seg] += 1
-        if echo:
-            print(text)
-        return len(text)
-
-
-
-class _ServoUART(_UART):
-    """The servo bus: 12 RX-28s answering PING, READ and WRITE from a register file."""
-
-    def __init__(self):
-        self.regs = bytearray(64 * 256)
-        self.reply = bytearray(64)
-        self.n = 0
-        self.pos = 0
-        self.silent = 0  # id of a servo that does not answer (0: none)
-        self.syncs = 0   # SYNC WRITE frames received
-
-    def setup(self, centres):
-        r = self.regs
-        for sid in range(1, 13):
-            o = sid * 64
-            r[o] = 28  # model number
-            r[o + 5] = 250  # return delay, 2 us units
-            r[o + 36] = centres[sid] & 255
-            r[o + 37] = centres[sid] >> 8
-            r[o + 42] = 148  # 14.8 V
-            r[o + 43] = 35   # C
-
-    def write(self, buf):
-        n = len(buf)
-        if n < 6 or buf[0] != 255 or buf[1] != 255:
-            return n
-        sid = buf[2]
-        inst = buf[4]
-        r = self.regs
-        if inst == 0x83:  # SYNC WRITE: goals of every servo, no reply
-            self.syncs += 1
-            addr = buf[5]
-            ln = buf[6]
-            o = 7
-            while o + ln < n:
-                b = buf[o] * 64 + addr
-                for j in range(ln):
-                    r[b + j] = buf[o + 1 + j]
-                o += ln + 1
-            return n
-        if sid == 254 or sid == 0 or sid > 12:
-            if sid == 254 and inst == 3:
-                for s in range(1, 13):
-                    for j in range(n - 7):
-                        r[s * 64 + buf[5] + j] = buf[6 + j]
-            return n
-        if sid == self.silent:
-            return n
-        q = self.reply
-        np = 0
-        if inst == 2:  # READ
-            addr = buf[5]
-            np = buf[6]
-            for j in range(np):
-                q[5 + j] = r[sid * 64 + addr + j]
-        elif inst == 3:  # WRITE
-            for j in range(n - 7):
-                r[sid * 64 + buf[5] + j] = buf[6 + j]
-        q[0] = 255
-        q[1] = 255
-        q[2] = sid
-        q[3] = np + 2
-        q[4] = 0
-        s = 0
-        for j in range(2, 5 + np):
-            s += q[j]
-        q[5 + np] = ~s & 255
-        self.n = 6 + np
-        self.pos = 0
-        return n
-
-    def any(self):
-        return self.n - self.pos
-
-    def readinto(self, buf, n=-1):
-        return self._serve(self.reply, self.n, buf)
-
-    def read(self, n=-1):
-        return None
-
-
-
-class _I2C:
-    """An I2C bus with an MPU-6050 at 0x68 (WHO_AM_I answers, everything else reads 0)."""
-
-    def __init__(self):
-        self.regs = bytearray(128)
-        self.regs[0x75] = 0x68
-
-    def __call__(self, *a, **kw):
-        return self
-
-    def init(self, *a, **kw):
-        pass
-
-    def scan(self):
-        return [0x68]
-
-    def readfrom_mem_into(self, addr, reg, buf, addrsize=8):
-        if addr != 0x68:
-            raise OSError(19)
-        r = self.regs
-        for i in range(len(buf)):
-            buf[i] = r[(reg + i) & 127]
-
-    def writeto_mem(self, addr, reg, buf, addrsize=8):
-        if addr != 0x68:
-            raise OSError(19)
-        r = self.regs
-        for i in range(len(buf)):
-            if reg + i != 0x75:
-                r[(reg + i) & 127] = buf[i]
-
-
-class _UARTClass:
-    def __init__(self):
-        self.uarts = {}
-
-    def __call__(self, id, *a, **kw):
-        return self.uarts[id]
-
-
-class _Timer:
-    ONE_SHOT = 0
-    PERIODIC = 1
-
-    def __init__(self):
-        self.callback = None
-
-    def __call__(self, *a, **kw):
-        return self
-
-    def init(self, mode=1, period=40, callback=None, freq=None):
-        global period_us, next_tick_us
-        self.callback = callback
-        p = 1000000 // freq if freq else period * 1000
-        if p != period_us or next_tick_us == 0:
-            period_us = p
-            next_tick_us = now_us + p
-
-    def deinit(self):
-        self.callback = None
-
-    def fire(self):
-        cb = self.callback
-        if cb is None:
-            return
-        gc.disable()
-        a = gc.mem_alloc()
-        cb(self)
-        d = gc.mem_alloc() - a
-        gc.enable()
-        if seg >= 0:
-            SEG_TICKS[seg] += 1
-            SEG_BYTES[seg] += d
-            if d > SEG_MAX[seg]:
-                SEG_MAX[seg] = d
-
-
-class _WDT:
-    def __init__(self):
-        self.feeds = 0
-
-    def __call__(self, *a, **kw):
-        return self
-
-    def feed(self):
-        self.feeds += 1
-
-
-Pin = _PinClass()
-I2C = _I2C()
+Pin = dev.PinClass()
+I2C = dev.I2C()
 SoftI2C = I2C
-UART = _UARTClass()
-TIMER = _Timer()
+UART = dev.UARTClass()
+TIMER = dev.Timer(_now_us, _on_tick)
 Timer = TIMER
-WDT = _WDT()
-BT = _PhoneUART()
-SERVOS = _ServoUART()
+WDT = dev.WDT()
+BT = dev.PhoneUART()
+SERVOS = ServoUART()
 
 
 def reset():
     raise Stop()
-
-
-class _MicroPython:
-    """`micropython` as on the board: this VM's lacks alloc_emergency_exception_buf."""
-
-    def __init__(self, real):
-        self.real = real
-
-    def alloc_emergency_exception_buf(self, n):
-        pass
-
-    def const(self, x):
-        return x
-
-    def schedule(self, f, arg):
-        f(arg)
-        return True
-
-    def mem_info(self, *a):
-        pass
-
-    def heap_lock(self):
-        return 0
-
-    def heap_unlock(self):
-        return 0
 
 
 def freq(*a):
@@ -443,7 +161,7 @@ def setup(pins, bt_id, servo_id, centres):
     me = sys.modules[__name__]
     sys.modules["machine"] = me
     sys.modules["time"] = me
-    sys.modules["micropython"] = _MicroPython(micropython)
+    sys.modules["micropython"] = dev.MicroPython(micropython)
 
 
 def check():
@@ -526,7 +244,7 @@ def loaded(names, i):
 def release():
     """Forget the firmware's objects and modules (the next go() boots afresh, as after a reset)
     and rewind the clock."""
-    global MAIN, now_us, next_tick_us, script_i, seg, seg_start
+    global MAIN, now_us, script_i, seg, seg_start
     MAIN = None
     for name in [n for n in sys.modules if n not in BOOT_MODULES]:
         del sys.modules[name]
@@ -534,7 +252,7 @@ def release():
     BT.last_buf = None
     BT.arrive(b"")
     now_us = 0
-    next_tick_us = 0
+    TIMER.next_us = 0
     script_i = 0
     seg = -1
     seg_start = 0

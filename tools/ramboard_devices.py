@@ -1,0 +1,214 @@
+"""`make bench-ram`'s board parts: pins, the phone's UART, an MPU-6050, the timer, the watchdog.
+
+Pure MicroPython for the VM (tools/ramboard.py installs them as `machine`); every object exists
+before the baseline and no method allocates per call. The servo bus is tools/rx28_model.py."""
+import gc
+
+from rx28_model import serve
+
+
+class Pin:
+    def __init__(self, name):
+        self.name = name
+        self.level = 0
+
+    def init(self, *a, **kw):
+        pass
+
+    def value(self, v=None):
+        if v is None:
+            return self.level
+        self.level = 1 if v else 0
+
+    def on(self):
+        self.level = 1
+
+    def off(self):
+        self.level = 0
+
+    def irq(self, *a, **kw):
+        return None
+
+
+class PinClass:
+    """machine.Pin: the pin constants, and Pin(name, ...) -> the pin made at setup (no allocation
+    on the board either: stm32 pins live in flash)."""
+    IN = 0
+    OUT = 1
+    OPEN_DRAIN = 2
+    PULL_UP = 1
+    PULL_DOWN = 2
+    IRQ_RISING = 1
+    IRQ_FALLING = 2
+
+    def __init__(self):
+        self.pins = {}
+
+    def __call__(self, name, *a, **kw):
+        p = self.pins.get(name)
+        if p is None:
+            raise ValueError("ramboard: pin %s not made at setup" % name)
+        return p
+
+    def make(self, name):
+        self.pins[name] = Pin(name)
+
+
+class PhoneUART:
+    """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out: `errors`
+    counts those starting with "err" or "! fault"."""
+
+    def __init__(self):
+        self.data = b""
+        self.pos = 0
+        self.errors = 0
+        self.echo = False  # print what the robot says (debugging the scenarios; allocates)
+        self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
+
+    def init(self, *a, **kw):
+        pass
+
+    def arrive(self, data):
+        self.data = data
+        self.pos = 0
+
+    def any(self):
+        return len(self.data) - self.pos
+
+    def readinto(self, buf, n=-1):
+        self.last_buf = buf
+        return serve(self, self.data, len(self.data), buf)
+
+    def write(self, text):
+        if isinstance(text, str) and (text.startswith("err") or text.startswith("! fault")):
+            self.errors += 1
+        if self.echo:
+            print(text)
+        return len(text)
+
+    def flush(self):
+        pass
+
+    def txdone(self):
+        return True
+
+    def irq(self, *a, **kw):
+        return None
+
+    def deinit(self):
+        pass
+
+
+class I2C:
+    """An I2C bus with an MPU-6050 at 0x68 (WHO_AM_I answers, everything else reads 0)."""
+
+    def __init__(self):
+        self.regs = bytearray(128)
+        self.regs[0x75] = 0x68
+
+    def __call__(self, *a, **kw):
+        return self
+
+    def init(self, *a, **kw):
+        pass
+
+    def scan(self):
+        return [0x68]
+
+    def readfrom_mem_into(self, addr, reg, buf, addrsize=8):
+        if addr != 0x68:
+            raise OSError(19)
+        r = self.regs
+        for i in range(len(buf)):
+            buf[i] = r[(reg + i) & 127]
+
+    def writeto_mem(self, addr, reg, buf, addrsize=8):
+        if addr != 0x68:
+            raise OSError(19)
+        r = self.regs
+        for i in range(len(buf)):
+            if reg + i != 0x75:
+                r[(reg + i) & 127] = buf[i]
+
+
+class UARTClass:
+    def __init__(self):
+        self.uarts = {}
+
+    def __call__(self, id, *a, **kw):
+        return self.uarts[id]
+
+
+class Timer:
+    """The control timer: sleep_ms() fires it on simulated time (`period_us`, `next_us`); each
+    callback runs with the collector paused and on_tick(bytes it allocated) is called after it."""
+    ONE_SHOT = 0
+    PERIODIC = 1
+
+    def __init__(self, clock, on_tick):
+        self.clock = clock  # -> now in us
+        self.on_tick = on_tick
+        self.callback = None
+        self.period_us = 40000
+        self.next_us = 0
+
+    def __call__(self, *a, **kw):
+        return self
+
+    def init(self, mode=1, period=40, callback=None, freq=None):
+        self.callback = callback
+        p = 1000000 // freq if freq else period * 1000
+        if p != self.period_us or self.next_us == 0:
+            self.period_us = p
+            self.next_us = self.clock() + p
+
+    def deinit(self):
+        self.callback = None
+
+    def fire(self):
+        cb = self.callback
+        if cb is None:
+            return
+        gc.disable()
+        a = gc.mem_alloc()
+        cb(self)
+        d = gc.mem_alloc() - a
+        gc.enable()
+        self.on_tick(a, d)
+
+
+class WDT:
+    def __init__(self):
+        self.feeds = 0
+
+    def __call__(self, *a, **kw):
+        return self
+
+    def feed(self):
+        self.feeds += 1
+
+
+class MicroPython:
+    """`micropython` as on the board: this VM's lacks alloc_emergency_exception_buf."""
+
+    def __init__(self, real):
+        self.real = real
+
+    def alloc_emergency_exception_buf(self, n):
+        pass
+
+    def const(self, x):
+        return x
+
+    def schedule(self, f, arg):
+        f(arg)
+        return True
+
+    def mem_info(self, *a):
+        pass
+
+    def heap_lock(self):
+        return 0
+
+    def heap_unlock(self):
+        return 0
