@@ -16,7 +16,7 @@ def test_a_session_within_every_budget_has_no_problem():
     ("worst_tick", 1025, "a tick allocates 1025 B"),
     ("worst_second", 20481, "a second of ticks allocates 20481 B"),
     ("commands", [["pose 1 0 0 0 0 0", 16385]], "command 'pose 1 0 0 0 0 0' allocates 16385 B"),
-    ("main_loop_worst", 20000, "main loop's poll (deadman stop) allocates 20000 B"),
+    ("main_loop_worst", 20000, "main loop (the deadman's stop, keys) allocates 20000 B"),
     ("refused", ["err busy: walk"], "did not run as scripted"),
 ])
 def test_each_budget_flags_a_session_over_it(field, value, words):

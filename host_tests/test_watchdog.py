@@ -1,7 +1,7 @@
 """main.py, unmodified, on the MicroPython VM: the watchdog is fed only while ticks advance."""
 import pytest
 
-from tools import bench_ram, mpvm
+from tools import mpvm, ram_runs
 
 HOOKS = """
 import ramboard, ik
@@ -42,11 +42,11 @@ def _session(events, stop_ms):
     ev = [(t, 0, (d + "\r\n").encode()) if k == "send" else (t, 3, d) for t, k, d in events]
     ev += [(2000, 1, 0), (stop_ms, 2, 0)]
     script = tuple(sorted(ev, key=lambda e: (e[0], -e[1])))
-    files, binfiles = bench_ram._deployment("mpy", bench_ram.modules())
-    chunks = [bench_ram._setup_chunk([script]), HOOKS,
+    files, binfiles = ram_runs.deployment("mpy", ram_runs.modules())
+    chunks = [ram_runs.setup_chunk([script]), HOOKS,
               "ramboard.select(0)\nramboard.go('/fw/main.py')",
               "import json\nprint(json.dumps({'r': list(ramboard.R), 'faults': ramboard.SEG_ERRS[0]}))"]
-    out = bench_ram._last_json(bench_ram._run(chunks, files, binfiles, timeout=300))
+    out = ram_runs.last_json(ram_runs.run(chunks, files, binfiles, timeout=300))
     return out["r"], out["faults"]
 
 

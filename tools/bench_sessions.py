@@ -115,7 +115,8 @@ def run(name, hz):
             if d > poll_worst:
                 poll_worst = d
         if data is not None:
-            chip.rate = BIAS_LSB
+            chip.rate = BIAS_LSB  # from the first command on (a constant: the heading may
+            # calibrate it away at a rest within the session, as bench-ram's board does)
             d = meter.call(phone.feed, data, clock.ms)[0]
             commands.append([data.decode().strip(), d])
     return {"name": name, "hz": hz, "ticks": meter.ticks, "mean": meter.total // max(1, meter.ticks),

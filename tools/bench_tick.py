@@ -44,7 +44,7 @@ def problems(r):
         if b > BUDGET_COMMAND:
             out.append("command %r allocates %d B (<= %d)" % (text, b, BUDGET_COMMAND))
     if r["main_loop_worst"] > BUDGET_COMMAND:
-        out.append("the main loop's poll (deadman stop) allocates %d B (<= %d)" % (
+        out.append("the main loop (the deadman's stop, keys) allocates %d B (<= %d)" % (
             r["main_loop_worst"], BUDGET_COMMAND))
     if r["refused"] or r["errors"]:
         out.append("the session did not run as scripted: %s, %d tick errors" % (r["refused"], r["errors"]))
@@ -60,14 +60,14 @@ def table(results):
     lines = ["%-17s %6s %6s %10s %11s %12s %8s" % (
         "session", "rate", "ticks", "mean B", "worst tick", "worst second", "VM ms")]
     for r in results:
-        lines.append("%-17s %3d Hz %6d %10d %11s %12s %8.0f" % (
-            r["name"], r["hz"], r["ticks"], r["mean"], _kb(r["worst_tick"]), _kb(r["worst_second"]),
-            r["worst_vm_us"] / 1000))
+        vm = "%.0f" % (r["worst_vm_us"] / 1000) if "worst_vm_us" in r else "-"
+        lines.append("%-17s %3d Hz %6d %10d %11s %12s %8s" % (
+            r["name"], r["hz"], r["ticks"], r["mean"], _kb(r["worst_tick"]), _kb(r["worst_second"]), vm))
     lines.append("\ncommands (between ticks), heap allocated each:")
     for r in results:
         cmds = ", ".join("%s %s" % (t, _kb(b)) for t, b in r["commands"])
         if r["main_loop_worst"]:
-            cmds += "; main loop's poll %s" % _kb(r["main_loop_worst"])
+            cmds += "; main loop %s" % _kb(r["main_loop_worst"])
         lines.append("%-17s %3d Hz  %s" % (r["name"], r["hz"], cmds))
     return lines
 

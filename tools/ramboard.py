@@ -30,6 +30,12 @@ SEG_BYTES = array("i", [0] * MAX_SEGMENTS)    # heap bytes allocated by those ti
 SEG_MAX = array("i", [0] * MAX_SEGMENTS)      # the largest single tick
 SEG_ALL = array("i", [0] * MAX_SEGMENTS)      # everything allocated in the segment (ticks + loop)
 SEG_ERRS = array("i", [0] * MAX_SEGMENTS)     # reply lines starting with "err" or "! fault"
+SEG_MAX_MS = array("i", [0] * MAX_SEGMENTS)   # when the largest tick ran
+SEG_SECOND = array("i", [0] * MAX_SEGMENTS)   # the most `window` ticks in a row allocated (1 s)
+SEG_LOOP = array("i", [0] * MAX_SEGMENTS)     # the most the main loop allocated between two ticks,
+                                              # a command's arrival aside (the deadman's stop, keys)
+CMDS = array("i", [0] * 64)                   # heap from each command's arrival to the next tick
+RING = array("i", [0] * 100)                  # the last `window` ticks' heap
 BOOT_MODULES = ()                             # modules present at the baseline (the stubs)
 BASE = array("i", [0, 0])                     # baseline heap, last measured heap
 
@@ -41,6 +47,11 @@ script = ()       # ((t_ms, kind, data), ...): kind 0 send bytes, 1 begin segmen
 HOOKS = {}        # name -> function, for tests that act on the board at a scripted time
 script_i = 0
 MAIN = None       # main.py's globals while it runs
+window = 25       # ticks in a second
+ring = [0, 0]     # RING's next slot, its sum
+cmd = [-1, 0, 0]  # the command being measured (index, heap at its arrival), commands sent
+rest = [True]     # no command yet in this segment (it starts at rest)
+loop = [0]        # heap at the end of the last tick
 
 
 # ---- the `time` module ----
@@ -94,6 +105,12 @@ def _end_segment(a):
         SEG_ERRS[seg] += BT.errors - seg_errs
 
 
+def _close_command(a):
+    if cmd[0] >= 0:
+        CMDS[cmd[0]] = a - cmd[1]
+        cmd[0] = -1
+
+
 def _run_script():
     global script_i, seg, seg_start, seg_errs
     t = now_us // 1000
@@ -101,7 +118,14 @@ def _run_script():
         ev = script[script_i]
         script_i += 1
         if ev[1] == 0:
+            a = gc.mem_alloc()
+            _close_command(a)
+            cmd[0], cmd[1] = cmd[2], a
+            cmd[2] += 1
             BT.arrive(ev[2])
+            if rest[0]:  # the IMU calibrated at rest: its gyro now reads bias LSB more
+                I2C.rate += I2C.bias
+                rest[0] = False
         elif ev[1] == 3:
             HOOKS[ev[2]]()
         else:
@@ -112,6 +136,10 @@ def _run_script():
             seg = ev[2]
             seg_start = a
             seg_errs = BT.errors
+            rest[0] = True
+            ring[0] = ring[1] = 0
+            for i in range(window):
+                RING[i] = 0
 
 
 def _on_tick(a, d):
@@ -121,6 +149,17 @@ def _on_tick(a, d):
         SEG_BYTES[seg] += d
         if d > SEG_MAX[seg]:
             SEG_MAX[seg] = d
+            SEG_MAX_MS[seg] = now_us // 1000
+        k = ring[0]
+        ring[1] += d - RING[k]
+        RING[k] = d
+        ring[0] = (k + 1) % window
+        if ring[1] > SEG_SECOND[seg]:
+            SEG_SECOND[seg] = ring[1]
+        if cmd[0] < 0 and a - loop[0] > SEG_LOOP[seg]:
+            SEG_LOOP[seg] = a - loop[0]
+    _close_command(a)
+    loop[0] = a + d
 
 
 # ---- the `machine` module ----
@@ -150,8 +189,15 @@ def idle():
 
 # ---- driven from the host, one top-level chunk at a time ----
 
-def setup(pins, bt_id, servo_id, centres):
-    """Make every object the board hands out, and install this module as machine and time."""
+def setup(pins, bt_id, servo_id, centres, hz=25, bias=0):
+    """Make every object the board hands out, and install this module as machine and time;
+    the IMU's FIFO holds 200 Hz of samples per tick at hz; its gyro reads bias LSB more from the
+    first command of each segment (the robot at rest before it: the heading's calibration is off
+    by that much, a residual bias)."""
+    global window
+    window = hz
+    I2C.fifo = 400 // hz
+    I2C.bias = bias
     for p in pins:
         Pin.make(p)
     UART.uarts[bt_id] = BT
@@ -166,24 +212,7 @@ def setup(pins, bt_id, servo_id, centres):
 
 def check():
     """The model's per-call methods allocate nothing: -> bytes they allocated (must be 0)."""
-    p = Pin.pins[next(iter(Pin.pins))]
-    frame = bytearray(b"\xff\xff\x01\x04\x02\x28\x04\xcc")
-    buf = bytearray(16)
-    gc.disable()
-    a = gc.mem_alloc()
-    for _ in range(3):
-        p.value(1)
-        p.value()
-        SERVOS.write(frame)
-        SERVOS.any()
-        SERVOS.readinto(buf)
-        BT.any()
-        WDT.feed()
-        ticks_ms()
-        ticks_diff(ticks_us(), 0)
-    d = gc.mem_alloc() - a
-    gc.enable()
-    return d
+    return dev.check(sys.modules[__name__])
 
 
 SCRIPTS = ()
@@ -253,6 +282,8 @@ def release():
     BT.arrive(b"")
     now_us = 0
     TIMER.next_us = 0
+    I2C.rate = 0
+    rest[0] = True
     script_i = 0
     seg = -1
     seg_start = 0

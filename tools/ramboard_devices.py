@@ -1,4 +1,4 @@
-"""`make bench-ram`'s board parts: pins, the phone's UART, an MPU-6050, the timer, the watchdog.
+"""`make bench-ram`'s board parts: pins, the phone's UART, an MPU-6050 with a gyro bias, the timer, the watchdog.
 
 Pure MicroPython for the VM (tools/ramboard.py installs them as `machine`); every object exists
 before the baseline and no method allocates per call. The servo bus is tools/rx28_model.py."""
@@ -100,11 +100,17 @@ class PhoneUART:
 
 
 class I2C:
-    """An I2C bus with an MPU-6050 at 0x68 (WHO_AM_I answers, everything else reads 0)."""
+    """An I2C bus with an MPU-6050 at 0x68: WHO_AM_I answers, each FIFO read finds `fifo` bytes of
+    gyro Z samples of `rate` LSB (131 per deg/s, with a 1-LSB dither), the accelerometer 1 g up."""
 
     def __init__(self):
         self.regs = bytearray(128)
         self.regs[0x75] = 0x68
+        self.regs[0x3F] = 0x40  # accel Z high byte: 1 g
+        self.fifo = 16
+        self.rate = 0
+        self.bias = 0
+        self.k = 0
 
     def __call__(self, *a, **kw):
         return self
@@ -118,6 +124,17 @@ class I2C:
     def readfrom_mem_into(self, addr, reg, buf, addrsize=8):
         if addr != 0x68:
             raise OSError(19)
+        if reg == 0x72:  # FIFO count
+            buf[0] = self.fifo >> 8
+            buf[1] = self.fifo & 255
+            return
+        if reg == 0x74:
+            for i in range(0, len(buf) - 1, 2):
+                self.k ^= 1
+                v = (self.rate + self.k) & 0xFFFF
+                buf[i] = v >> 8
+                buf[i + 1] = v & 255
+            return
         r = self.regs
         for i in range(len(buf)):
             buf[i] = r[(reg + i) & 127]
@@ -212,3 +229,26 @@ class MicroPython:
 
     def heap_unlock(self):
         return 0
+
+
+def check(board):
+    """What tools/ramboard.py's board (its module) allocates calling its per-call methods -> bytes."""
+    p = board.Pin.pins[next(iter(board.Pin.pins))]
+    frame = bytearray(b"\xff\xff\x01\x04\x02\x28\x04\xcc")
+    buf = bytearray(16)
+    gc.disable()
+    a = gc.mem_alloc()
+    for _ in range(3):
+        p.value(1)
+        p.value()
+        board.SERVOS.write(frame)
+        board.SERVOS.any()
+        board.SERVOS.readinto(buf)
+        board.BT.any()
+        board.WDT.feed()
+        board.I2C.readfrom_mem_into(0x68, 0x74, buf)
+        board.ticks_ms()
+        board.ticks_diff(board.ticks_us(), 0)
+    d = gc.mem_alloc() - a
+    gc.enable()
+    return d
