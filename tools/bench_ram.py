@@ -49,6 +49,7 @@ POINTS = (
     ("health", [(BOOT_MS, "health")], BOOT_MS + 200),
     ("scan", [(BOOT_MS, "scan")], BOOT_MS + 200),
 )
+GROUP = 4  # sessions per boot of main.py (one VM run each: a run of all of them at 100 Hz takes > 10 min)
 RATES = ((25, {}), (50, {"TICK_HZ": 50}), (100, {"TICK_HZ": 100, "SERVO_BAUD": 1000000}))
 
 
@@ -84,8 +85,8 @@ def main(argv=()):
         f_frozen = pool.submit(ram_runs.kept_points, "mpy", POINTS, True)
         f_py = pool.submit(ram_runs.kept_points, "py", POINTS[:1]) if "--py" in argv else None
         f_code = pool.submit(ram_runs.code_heap)
-        f_g = [pool.submit(ram_runs.garbage, hz, ov, sessions, SESSIONS_MS, bench_sessions.BIAS_LSB)
-               for hz, ov in RATES]
+        f_g = [pool.submit(ram_runs.garbage, hz, ov, sessions[k:k + GROUP], SESSIONS_MS, bench_sessions.BIAS_LSB)
+               for hz, ov in RATES for k in range(0, len(sessions), GROUP)]
         rows = kept_rows(f_mpy.result(), f_frozen.result(), f_code.result())
         gar = [r for f in f_g for r in f.result()]
     py = f_py.result() if f_py else None

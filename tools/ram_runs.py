@@ -246,7 +246,7 @@ def garbage(hz, overrides, sessions, start_ms, bias):
     chunks = [setup_chunk([script], hz, bias), "ramboard.base()",
               "ramboard.select(0)\nramboard.go('/fw/main.py')",
               "import json\nprint(json.dumps({%s}))" % ", ".join("%r: list(ramboard.%s)" % (a, a) for a in arrays)]
-    r = last_json(run(chunks, files, binfiles))
+    r = last_json(run(chunks, files, binfiles, timeout=1800))
     out, c = [], 0
     for k, (name, t0, t1, texts) in enumerate(spans):
         ticks = r["SEG_TICKS"][k]

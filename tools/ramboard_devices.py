@@ -4,7 +4,7 @@ Pure MicroPython for the VM (tools/ramboard.py installs them as `machine`); ever
 before the baseline and no method allocates per call. The servo bus is tools/rx28_model.py."""
 import gc
 
-from rx28_model import serve
+from rx28_model import IdleUART, serve
 
 
 class Pin:
@@ -54,7 +54,7 @@ class PinClass:
         self.pins[name] = Pin(name)
 
 
-class PhoneUART:
+class PhoneUART(IdleUART):
     """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out: `errors`
     counts those starting with "err" or "! fault"."""
 
@@ -64,9 +64,6 @@ class PhoneUART:
         self.errors = 0
         self.echo = False  # print what the robot says (debugging the scenarios; allocates)
         self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
-
-    def init(self, *a, **kw):
-        pass
 
     def arrive(self, data):
         self.data = data
@@ -85,18 +82,6 @@ class PhoneUART:
         if self.echo:
             print(text)
         return len(text)
-
-    def flush(self):
-        pass
-
-    def txdone(self):
-        return True
-
-    def irq(self, *a, **kw):
-        return None
-
-    def deinit(self):
-        pass
 
 
 class I2C:

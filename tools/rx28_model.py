@@ -18,7 +18,26 @@ def serve(uart, src, end, buf):
     return k
 
 
-class ServoUART:
+class IdleUART:
+    """What the benches' UARTs do alike, at once: nothing."""
+
+    def init(self, *a, **kw):
+        pass
+
+    def flush(self):
+        pass
+
+    def txdone(self):
+        return True
+
+    def irq(self, *a, **kw):
+        return None
+
+    def deinit(self):
+        pass
+
+
+class ServoUART(IdleUART):
     """The servo bus: registers of servos 1-12 (64 bytes each), a status reply for every
     instruction to one servo; SYNC WRITE and broadcasts get none."""
 
@@ -41,9 +60,6 @@ class ServoUART:
             r[o + 37] = centres[sid] >> 8
             r[o + 42] = 148  # 14.8 V
             r[o + 43] = 35   # C
-
-    def init(self, *a, **kw):
-        pass
 
     def write(self, buf):
         n = len(buf)
@@ -102,15 +118,3 @@ class ServoUART:
 
     def read(self, n=-1):
         return None
-
-    def flush(self):
-        pass
-
-    def txdone(self):
-        return True
-
-    def irq(self, *a, **kw):
-        return None
-
-    def deinit(self):
-        pass
