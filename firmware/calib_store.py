@@ -13,7 +13,11 @@ MAX_FILE_BYTES = 2048  # a valid file is about 400 bytes; anything bigger is not
 # calibration() and apply_calibration() carry its value.
 FIELDS = (("centres", N_SERVOS, True), ("directions", N_SERVOS, True),
           ("limits_min", N_SERVOS, True), ("limits_max", N_SERVOS, True),
-          ("servo_baud", 0, False))  # the servo bus rate, tried first at the next boot
+          ("servo_baud", 0, False),  # the servo bus rate, tried first at the next boot
+          ("servo_delay_us", 0, False),  # the servos' return delay (`servo delay`)
+          ("battery_dv", 0, False))  # the low-battery cut-off in 0.1 V (`battery`)
+BATTERY_DV = (90, 180)  # the cut-off's range, 0.1 V: 9.0..18.0 V
+DELAY_MAX_US = 508  # return delay register 5 (254) x 2 us
 KEYS = tuple([f[0] for f in FIELDS if f[2]])
 _DIR = 0x4000  # S_IFDIR in os.stat()[0]
 
@@ -27,7 +31,8 @@ OUT_OF_RANGE = "out of range"  # checksum fine but apply_calibration() refused i
 
 # File layout (ASCII, one line, keys in this order, newline at the end):
 #   {"format": 1, "crc32": 1234567890, "calib": {"centres": [..12..], "directions": [...],
-#    "limits_min": [...], "limits_max": [...], "servo_baud": 57600}}
+#    "limits_min": [...], "limits_max": [...], "servo_baud": 57600, "servo_delay_us": 500,
+#    "battery_dv": 140}}
 # crc32 is CRC-32 (IEEE, as zlib.crc32) of _payload_text(calib), the canonical text of the
 # "calib" object, which is exactly what save() writes for it. Every complete file ends with "}\n":
 # JSON that does not parse and lacks that ending was cut short ("partial"), otherwise "corrupt".
@@ -155,7 +160,8 @@ def calibration(cfg):
     """cfg's per-servo calibration and servo bus rate as plain data (for storage)."""
     return {"centres": list(cfg.centres), "directions": list(cfg.directions),
             "limits_min": list(cfg.limits_min), "limits_max": list(cfg.limits_max),
-            "servo_baud": cfg.servo_baud}
+            "servo_baud": cfg.servo_baud, "servo_delay_us": cfg.servo_delay_us,
+            "battery_dv": cfg.battery_dv}
 
 
 def apply_calibration(cfg, data):
@@ -174,6 +180,13 @@ def apply_calibration(cfg, data):
     bps = data.get("servo_baud", cfg.servo_baud)
     if bps not in SERVO_RATES or isinstance(bps, bool):
         return "servo_baud must be %s" % " or ".join([str(b) for b in SERVO_RATES])
+    delay = data.get("servo_delay_us", cfg.servo_delay_us)
+    if not _int(delay) or not 0 <= delay <= DELAY_MAX_US or delay & 1:
+        return "servo_delay_us must be 0..%d us in steps of 2" % DELAY_MAX_US
+    cut = data.get("battery_dv", cfg.battery_dv)
+    if not _int(cut) or not BATTERY_DV[0] <= cut <= BATTERY_DV[1]:
+        return "battery_dv must be %d..%d (a cut-off of %d.0..%d.0 V)" % (
+            BATTERY_DV + (BATTERY_DV[0] // 10, BATTERY_DV[1] // 10))
     for n in range(N_SERVOS):
         sid = cfg.servo_ids[n]
         lo, hi, c = new["limits_min"][n], new["limits_max"][n], new["centres"][n]
@@ -188,6 +201,8 @@ def apply_calibration(cfg, data):
     # The rate a file holds is where to look for the servos at boot; the live rate
     # (servo_baud) changes only when the bus really switched (main.py, `baud`).
     cfg.saved_baud = bps
+    cfg.servo_delay_us = delay
+    cfg.battery_dv = cut
     return None
 
 
@@ -245,11 +260,14 @@ def load(cfg, path=DEFAULT_PATH):
         return CORRUPT, "calibration load failed: %r" % e
 
 
-def save(cfg, path=DEFAULT_PATH):
+def save(cfg, path=DEFAULT_PATH, feed=None):
     """Write cfg's calibration to path atomically (path.tmp, read back, rename) -> None or error.
 
-    A failed save leaves path as it was and no path.tmp behind (unless that is not a file)."""
+    A failed save leaves path as it was and no path.tmp behind (unless that is not a file).
+    feed() (the watchdog's) runs before each flash step: a step stalls the CPU for at most two
+    sector erases (up to 2.2 s), the whole save for several."""
     tmp = path + ".tmp"
+    feed = feed or _nothing
     try:
         calib = calibration(cfg)
         why = _check_calib(calib)
@@ -258,15 +276,19 @@ def save(cfg, path=DEFAULT_PATH):
         if _kind(tmp) == "directory":
             return "not saved: %s is a directory; remove it" % tmp
         text = _file_text(calib)
-        why = _write(tmp, text)
+        feed()
+        why = _write(tmp, text, feed)
         if why is None:
             status, message, back = _parse(tmp)
             if status != SAVED or back != calib:
                 why = "read-back of %s failed (%s)" % (tmp, message)
         if why is None:
+            feed()
             os.rename(tmp, path)  # replaces path (POSIX; MicroPython FAT/littlefs)
+            feed()
             if hasattr(os, "sync") and not hasattr(os, "fsync"):  # MicroPython: flush the block device
                 os.sync()
+                feed()
             return None
     except Exception as e:  # noqa: BLE001 - OSError (flash full, no such dir), MemoryError
         why = repr(e)
@@ -275,15 +297,21 @@ def save(cfg, path=DEFAULT_PATH):
     return "not saved: " + why
 
 
-def _write(tmp, text):
+def _nothing():
+    pass
+
+
+def _write(tmp, text, feed):
     f = open(tmp, "w")
     try:
         n = f.write(text)
         f.flush()
         if hasattr(os, "fsync") and hasattr(f, "fileno"):  # CPython
             os.fsync(f.fileno())
+            feed()
     finally:
         f.close()
+        feed()
     if n is not None and n != len(text):
         return "short write to %s (%d of %d bytes)" % (tmp, n, len(text))
     return None

@@ -2,7 +2,7 @@
 and the bus plan of a tick with its health READ (baud.budget says which rates fit)."""
 import rx28
 
-HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us)
+HEALTH_RETURN_DELAY_US = 500  # RX-28 factory return delay (register 5 = 250 x 2 us; `servo delay`)
 # The worst tick's compute time on the STM32F4, bus time aside (the `rate` and `baud` budget):
 # its worst ordinary tick measured on the Cortex-M4F, 0.90 M instructions (instruction-counted,
 # frozen build, BOARD_NOTES 2026-12-18), at 1.5 cycles an instruction (an M4 at 168 MHz running
@@ -15,9 +15,9 @@ POS_BYTES = rx28.sync_write_len(12, 2)    # 44: goal positions only
 SPEED_BYTES = rx28.sync_write_len(12, 4)  # 68: goal positions + moving speeds
 
 
-def health_us(baud):
+def health_us(baud, delay_us=HEALTH_RETURN_DELAY_US):
     """Bus time of one health READ: request, the servo's return delay, reply (4 bytes)."""
-    return rx28.wire_us(8, baud) + HEALTH_RETURN_DELAY_US + rx28.wire_us(10, baud)
+    return rx28.wire_us(8, baud) + delay_us + rx28.wire_us(10, baud)
 
 
 class ServoOut:
@@ -47,7 +47,7 @@ class ServoOut:
         baud = cfg.servo_baud
         self.pos_us = rx28.wire_us(POS_BYTES, baud)
         self.speed_us = rx28.wire_us(SPEED_BYTES, baud)
-        self.read_us = health_us(baud)
+        self.read_us = health_us(baud, cfg.servo_delay_us)
         room = 1000000 // cfg.tick_hz - COMPUTE_BUDGET_US - self.pos_us
         self.speed_and_read = room >= self.speed_us - self.pos_us + self.read_us
         every = cfg.tick_hz // (READS_PER_SECOND * len(cfg.servo_ids))
@@ -76,8 +76,8 @@ class ServoOut:
         for n in range(12):
             frame.set(n, units[n], want[n])
         buf = frame.seal()  # None only if a servo value was refused (never set)
-        if buf is not None and self.bus is not None:
-            self.bus.send(buf, len(buf))
+        # 0 sent: a main-loop transaction holds the bus (rx28_bus); the next tick sends again
+        if buf is not None and self.bus is not None and self.bus.send(buf, len(buf)):
             self.frames += 1
             if with_speed:
                 self.speed_frames += 1

@@ -175,8 +175,16 @@ BT = dev.PhoneUART()
 SERVOS = ServoUART()
 
 
+PWRON_RESET = 1
+WDT_RESET = 3
+
+
 def reset():
     raise Stop()
+
+
+def reset_cause():
+    return PWRON_RESET
 
 
 def freq(*a):

@@ -54,6 +54,10 @@ class PinClass:
         self.pins[name] = Pin(name)
 
 
+_ERR = b"err"
+_FAULT = b"! fault"
+
+
 class PhoneUART(IdleUART):
     """The Bluetooth UART: scripted bytes in, reply lines counted (not kept) out: `errors`
     counts those starting with "err" or "! fault"."""
@@ -62,6 +66,8 @@ class PhoneUART(IdleUART):
         self.data = b""
         self.pos = 0
         self.errors = 0
+        self.col = 0   # position in the line being written
+        self.cand = 3  # prefixes it may still start with: 1 "err", 2 "! fault"
         self.echo = False  # print what the robot says (debugging the scenarios; allocates)
         self.last_buf = None  # main.py's receive buffer, kept referenced past Stop
 
@@ -77,11 +83,25 @@ class PhoneUART(IdleUART):
         return serve(self, self.data, len(self.data), buf)
 
     def write(self, text):
-        if isinstance(text, str) and (text.startswith("err") or text.startswith("! fault")):
-            self.errors += 1
+        # main.py writes its output queue in chunks (bt_out): lines are found byte by byte
+        n = len(text)
+        for i in range(n):
+            b = text[i]
+            if b == 10:
+                self.col, self.cand = 0, 3
+                continue
+            c, m = self.col, self.cand
+            if m & 1 and (c >= 3 or b != _ERR[c]):
+                m &= 2
+            if m & 2 and (c >= 7 or b != _FAULT[c]):
+                m &= 1
+            if (m & 1 and c == 2) or (m & 2 and c == 6):
+                self.errors += 1
+                m = 0
+            self.col, self.cand = c + 1, m
         if self.echo:
-            print(text)
-        return len(text)
+            print(bytes(text).decode(), end="")
+        return n
 
 
 class I2C:
