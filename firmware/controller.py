@@ -1,26 +1,26 @@
-"""Motion controller: the control tick (gait -> trajectory -> IK -> one SYNC WRITE), stop/stand/pose, rate."""
+"""Motion controller: the planner (gait -> trajectory -> IK, between ticks), the tick that plays it (one SYNC WRITE), stop/stand/pose, rate."""
 import gaits
 import ik
 import poses
-from robot_config import LEG_NAMES
 from servo_out import ServoOut
 from trajectory import FootTrajectories
+from array import array
 from compat import ticks_us, unload
-from math import ceil
 from tick import Ticker
 from modes import RELAXED, STANDUP, IDLE, WALK, POSE, HOLD, MANUAL, MOVING, Refused, busy
+from planner import Planner
 from safety import Safety
 from walking import Walking, unreachable
 
 STANDUP_SERVO_SPEED = 100  # RX-28 moving speed units (11 rpm, 1.16 rad/s) while standing up
-QUICK_STOP_SPEED = 120.0   # cm/s: a quick stop (deadman) runs the gait at least this fast...
-QUICK_STOP_MAX = 24        # ...but at most this many gait steps per tick
+QUICK_STOP_SPEED = 120.0   # cm/s: every stop finishes the step at least this fast (gait.hurry)
 RATES = (25, 50, 100)
 _ZERO_POSE = (0.0,) * 6
 
 
-class Controller(Ticker, Walking, Safety):
-    """The robot's motion, free of hardware and of the phone: main.py's timer calls tick();
+class Controller(Ticker, Planner, Walking, Safety):
+    """The robot's motion, free of hardware and of the phone: main.py's loop calls plan(now)
+    (the next tick's servo values, a walk's end), its timer calls tick() (plays them);
     commands come through the public methods (here, walking.Walking's walk requests and
     safety.Safety's torque, estop and faults), which raise Refused or return a short
     description of what they did. Notices ("! ...") go out through send_line(str)."""
@@ -40,13 +40,22 @@ class Controller(Ticker, Walking, Safety):
         self.pose_move = poses.PoseMove(self.traj, self.home)
         self.step_home = poses.StepHome(self.traj, self.home)
         self.motion = None       # the sequencer driving the feet, or None
-        self._hurry = 1          # gait steps per tick (more during a quick stop)
-        self.pending_walk = None  # walk queued behind a stop in progress
+        self._hurry = 1          # gait steps per tick (the trot's clock runs faster in a stop)
+        self._ended = False      # the walk ended in a tick; plan() finishes it (trims, notice)
+        self._stopped = False    # the walk under way was stopped: no walk-end trims after it
+        self.last_cycles = 0     # cycles of the last walk that ended
+        self.pending_walk = None  # walk queued behind a stop in progress (or the hold's start)
+        self._hold_wait = None    # when the queued walk began to wait for the heading hold
         self._walk_key = None     # the last validated walk and its foot points
         self._walk_points = None
-        self._bad_walk = (None, "")  # the last unreachable walk and why (keys repeat it)
+        self._checked = {}        # walk -> None (reachable) or why not (walking.CHECKED_WALKS)
         self.out = ServoOut(cfg, bus)
-        self.units = self.out.units  # servo values, written by the IK (and by move_servo)
+        self.units = self.out.units  # servo values the tick sends (and move_servo sets)
+        self._next = array("H", range(12))  # the next tick's, written by plan() (IK, replay)
+        self._moved = 0          # legs whose values plan() wrote into _next
+        self._planned = False    # plan() prepared the next tick
+        self._skip = False       # ... and that tick sends nothing (a freeze, the bus paused)
+        self.late = 0            # ticks that found no plan: the servos held their values
         self.speed = cfg.walk_speed
         self.continuous = False  # the walk runs until stopped (the phone's deadman covers it)
         self.mode = RELAXED
@@ -67,35 +76,22 @@ class Controller(Ticker, Walking, Safety):
         self.no_imu = ("none", "imu none")
         self.solve_all()
 
-    # ---- the control tick -------------------------------------------------------------
+    # ---- the control tick: it plays what plan() prepared ------------------------------
 
     def _step(self):
-        if self.bus_paused:  # the baud switch owns the servo bus
+        if self._planned:
+            self._planned = False
+            m, nxt, units = self._moved, self._next, self.units
+            if m:
+                for i in range(12):
+                    if m & (1 << (i // 3)):
+                        units[i] = nxt[i]
+            if self._skip:
+                return
+        elif not self.bus_paused and self.torque:
+            self.late += 1  # no plan in time: the servos hold their last values
+        if self.bus_paused or not self.torque:  # the baud switch owns the servo bus
             return
-        if self.steer is not None:
-            self.steer.tick()  # the IMU's reading (falls, failures); the hold corrects the walk
-        if not self.torque:
-            return
-        moved = 0
-        for _ in range(self._hurry):  # a quick stop runs several gait steps per tick
-            motion = self.motion
-            if motion is not None and not motion.update():
-                self._motion_finished()
-            moved |= self.traj.advance()
-        if moved:
-            pos, units, kin = self.traj.pos, self.units, self.kin
-            rp = self.gait.replay if self.motion is self.gait else None
-            if rp is not None and self._hurry > 1:
-                rp.off()  # several gait steps in one tick: not the recorded ticks
-            if rp is None or not rp.restore(units, moved):
-                for leg in range(4):
-                    if moved & (1 << leg):
-                        code = kin.solve(leg, pos[leg][0], pos[leg][1], pos[leg][2], units)
-                        if code:
-                            self._freeze("leg %d (%s): %s" % (leg, LEG_NAMES[leg], ik.REASONS[code]))
-                            return
-                if rp is not None:
-                    rp.store(units, moved)
         # Slow servos while standing up, and while frozen in the middle of it.
         speed = STANDUP_SERVO_SPEED if self.slow else 0
         if self.mode == STANDUP:
@@ -141,10 +137,8 @@ class Controller(Ticker, Walking, Safety):
         self.continuous = False
         self.mode = IDLE
         if m is self.gait:
-            if self.steer is not None and self.steer.walk_done():
-                return  # a heading trim goes on, or it sent the notice
-            self.walk_done(m.cycles_done)
-            self._start_pending()
+            self.mode = WALK  # until plan() has seen the end (a trim may follow)
+            self._ended = True
         elif m is self.step_home:
             self.pose_move.current = [0.0] * 6
             self.notify("stance reached")
@@ -172,18 +166,20 @@ class Controller(Ticker, Walking, Safety):
         if self.health_fault is not None:
             raise Refused("%s: motion refused until it clears" % self.fault_text())
 
-    def stop(self, quick=False):
+    def stop(self):
         """Finish the step and set the feet down, or hold a pose where it is -> what it does.
 
-        quick (the deadman): the gait runs at QUICK_STOP_SPEED or faster until the feet are down."""
+        Every stop (S, `stop`, the deadman, a fault) is quick: the step finishes at
+        QUICK_STOP_SPEED or faster, and no heading trim follows it."""
         if self.steer is not None and self.steer.turn is not None:
             self.steer.drop()  # a turn stops where it is
-        self.pending_walk = None
+        self.pending_walk = self._hold_wait = None
         self.continuous = False
         if self.mode == WALK:
-            self.gait.stop()
-            if quick:
-                self._hurry = max(1, min(QUICK_STOP_MAX, int(ceil(QUICK_STOP_SPEED / self.gait.speed))))
+            self._stopped = True
+            if self.motion is self.gait:
+                self.gait.stop()
+                self._hurry = self.gait.hurry(QUICK_STOP_SPEED)
             return "stopping: finishing the step, feet down"
         if self.mode == POSE:
             self.pose_move.hold()

@@ -14,7 +14,8 @@ from phone import Phone
 from robot_config import RobotConfig
 
 
-GC_RESERVE = 12288  # bytes: collect early when less is free (the worst tick allocates ~5.5 KB)
+GC_RESERVE = 12288  # bytes: collect early when less is free (a tick allocates 32 B, a tick's plan
+                    # up to ~6 KB; a command or a walk-end trim more, collecting as it goes)
 BT_BUDGET_US = 2000  # Bluetooth bytes written per main-loop pass: a tick waits at most this long
 
 
@@ -129,6 +130,7 @@ def run():
                 last_rx = now
                 phone.feed(rxv[:n], now)
             phone.poll(now)
+            ctl.plan(ticks_ms())  # the next tick's servo values, walk ends, trims: never in a tick
             if button.value() and not pressed:
                 send_line(phone.command("stop", ()))
             pressed = button.value()

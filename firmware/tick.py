@@ -18,13 +18,16 @@ class Ticker:
     `overruns` counts every period whose tick did not run on time: a tick that starts late,
     or ends past its period (counted once), each period passed without a tick, and each queued
     catch-up skipped beyond those. `worst_tick_us` is the longest tick, bus write and health
-    read included, on clock_us (the board's ticks_us; with a fake millisecond clock and the
-    board's microsecond one, that fake clock x 1000: one clock for the whole schedule)."""
+    read included, on clock_us (the board's ticks_us: one clock for the whole schedule)."""
 
     def __init__(self, clock_ms, clock_us=ticks_us):
         self.clock_ms = clock_ms
+        # A fake millisecond clock without its microsecond one (tests that tick by hand): time it
+        # on that clock x 1000, which cannot tell a queued catch-up from the next tick.
+        self._burst_us = BURST_US
         if clock_us is ticks_us and clock_ms is not ticks_ms:
             clock_us = self._fake_us
+            self._burst_us = 0
         self.clock_us = clock_us
         self.ticks = 0
         self.overruns = 0
@@ -37,6 +40,7 @@ class Ticker:
         self._played_us = 0    # start of the last tick played
         self._end_us = 0       # end of the last callback
         self._owed = 0         # periods counted as missed whose queued callbacks may still come
+        self._last_tick_ms = None  # clock_ms at the start of the last tick's period (the planner's)
 
     def _fake_us(self):
         return self.clock_ms() * 1000
@@ -53,6 +57,8 @@ class Ticker:
             if late < 0:
                 self._end_us = self.clock_us()
                 return
+            # when this tick's period began, for the planner's lead (its slot, unless it was late)
+            self._last_tick_ms = ticks_add(self.clock_ms(), 0 if late > LATE_US else -(late // 1000))
             try:
                 self._step()
             except Exception as e:  # noqa: BLE001 - the tick must survive anything
@@ -81,7 +87,7 @@ class Ticker:
             self._hz = hz
             self._due_us = t0
             self._owed = 0
-        elif ticks_diff(t0, self._end_us) < BURST_US and \
+        elif ticks_diff(t0, self._end_us) < self._burst_us and \
                 ticks_diff(t0, self._played_us) * SOON_DEN < period * SOON_NUM:
             if self._owed:
                 self._owed -= 1

@@ -5,7 +5,7 @@ from tools import bench_tick, mpvm
 
 WITHIN = {"name": "walk", "hz": 25, "ticks": 100, "mean": 300, "worst_tick": 1000, "worst_tick_s": 1.0,
           "worst_second": 20000, "worst_vm_us": 900, "commands": [["walk 2.5 0 0", 16000], ["stop", 400]],
-          "main_loop_worst": 0, "errors": 0, "refused": [], "mode": "idle", "overruns": 0}
+          "main_loop_worst": 0, "plan_worst": 0, "errors": 0, "refused": [], "mode": "idle", "overruns": 0}
 
 
 def test_a_session_within_every_budget_has_no_problem():
@@ -17,6 +17,7 @@ def test_a_session_within_every_budget_has_no_problem():
     ("worst_second", 20481, "a second of ticks allocates 20481 B"),
     ("commands", [["pose 1 0 0 0 0 0", 16385]], "command 'pose 1 0 0 0 0 0' allocates 16385 B"),
     ("main_loop_worst", 20000, "main loop (the deadman's stop, keys) allocates 20000 B"),
+    ("plan_worst", 16385, "planning one tick allocates 16385 B"),
     ("refused", ["err busy: walk"], "did not run as scripted"),
 ])
 def test_each_budget_flags_a_session_over_it(field, value, words):

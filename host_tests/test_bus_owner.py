@@ -9,7 +9,7 @@ from tools import fwload
 from tools.sim.servos import ServoBus
 
 OPS = (  # (setup commands, the operation, its reply or reply prefix)
-    ((), "scan", "ok found 1 2 3 4 5 6 7 8 9 10 11 12"),
+    ((), "scan", "ok scan at 57600 baud (id model volts angle-limits delay): 1 28 14.8V"),
     (("jog 3 0", "@pose"), "capture", "ok captured "),  # jogged into the calibration pose
     ((), "jog 3 5", "ok servo 3 at "),
     (("torque on",), "relax", "ok torque off"),
@@ -115,10 +115,11 @@ def test_a_torque_off_from_a_tick_inside_a_transaction_goes_out_when_it_ends(boa
     r = Robot(board)
     for k in (0, 3, 10):  # the tick (a fall: torque off) at the request, in the reply wait
         r.run("torque on")
+        r.ctl.mode, r.ctl.slow = "idle", False  # stood up: scan is refused during the stand-up
         r.timer.callback = lambda t: r.bus.torque_all(False)
         reply, forced, _ = r.run("scan", force_at=k)
         r.timer.callback = lambda t: r.ctl.tick()
-        assert forced and reply == OPS[0][2]
+        assert forced and reply.startswith(OPS[0][2])
         assert [s.t[24] for s in r.servos.servos.values()] == [0] * 12, k
         assert r.collisions == 0
         r.ctl.torque = False

@@ -101,6 +101,7 @@ class Robot:
     def tick(self, n=1):
         for _ in range(n):
             self.now += self.period_ms
+            self.ctl.plan()  # the main loop plans the tick that falls due
             self.ctl.tick()
             self.phone.poll(self.now)
 

@@ -180,6 +180,7 @@ def _run(ctl, phone, clock, chip, seconds, rate_dps=0.0, accel=UP):
             chip.update(w, accel)
         clock.ms += 10
         if clock.ms % period == 0:
+            ctl.plan()
             ctl.tick()
         phone.poll(clock.ms)
 

@@ -86,6 +86,7 @@ for i in range(300):
     gc.collect()
     gc.disable()
     a = gc.mem_alloc()
+    ctl.plan()  # the tick and the planning before it
     ctl.tick()
     b = gc.mem_alloc()
     gc.enable()

@@ -53,6 +53,7 @@ def robot(hz, baud, feed_forward):
     def tick(n):
         for _ in range(n):
             now[0] += 1000 // hz
+            ctl.plan()
             ctl.tick()
 
     tick(int(3 * hz))  # stand up

@@ -105,11 +105,14 @@ def run(name, hz):
     step = 10 if period >= 10 else period
     commands = []
     poll_worst = 0
+    plan_worst = 0
     for wait, data in SESSIONS[name]:
         end = clock.ms + int(wait * 1000)
         while clock.ms < end:
             clock.ms += step
             if clock.ms % period == 0:
+                d = meter.call(ctl.plan)[0]  # main.py's loop plans the tick just before it
+                plan_worst = d if d > plan_worst else plan_worst
                 meter.tick(ctl, clock.ms - t0)
             d = meter.call(phone.poll, clock.ms)[0]
             if d > poll_worst:
@@ -122,6 +125,7 @@ def run(name, hz):
     return {"name": name, "hz": hz, "ticks": meter.ticks, "mean": meter.total // max(1, meter.ticks),
             "worst_tick": meter.worst_tick, "worst_tick_s": meter.worst_tick_at / 1000,
             "worst_second": meter.worst_second, "worst_vm_us": meter.worst_us,
-            "commands": commands, "main_loop_worst": poll_worst, "errors": ctl.errors,
+            "commands": commands, "main_loop_worst": poll_worst, "plan_worst": plan_worst,
+            "late": ctl.late, "errors": ctl.errors,
             "refused": [t for t in replies if t.startswith("err") or t.startswith("! fault")],
             "mode": ctl.mode, "overruns": ctl.overruns}

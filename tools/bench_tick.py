@@ -20,7 +20,8 @@ OUT = os.path.join(ROOT, "out", "bench", "tick.json")
 RATES = (25, 50, 100)
 BUDGET_TICK = 1024           # heap bytes one tick may allocate (issue 22)
 BUDGET_SECOND = 20 * 1024    # ...any second of ticks
-BUDGET_COMMAND = 16 * 1024   # ...one command between ticks (the main loop's deadman stop too)
+BUDGET_COMMAND = 16 * 1024   # ...one command between ticks (the main loop's deadman stop and
+                             # its planning of one tick too)
 VM_FILES = ("scenario.py", "bench_sessions.py", "rx28_model.py")
 
 
@@ -46,6 +47,8 @@ def problems(r):
     if r["main_loop_worst"] > BUDGET_COMMAND:
         out.append("the main loop (the deadman's stop, keys) allocates %d B (<= %d)" % (
             r["main_loop_worst"], BUDGET_COMMAND))
+    if r.get("plan_worst", 0) > BUDGET_COMMAND:
+        out.append("planning one tick allocates %d B (<= %d)" % (r["plan_worst"], BUDGET_COMMAND))
     if r["refused"] or r["errors"]:
         out.append("the session did not run as scripted: %s, %d tick errors" % (r["refused"], r["errors"]))
     return out
@@ -68,6 +71,8 @@ def table(results):
         cmds = ", ".join("%s %s" % (t, _kb(b)) for t, b in r["commands"])
         if r["main_loop_worst"]:
             cmds += "; main loop %s" % _kb(r["main_loop_worst"])
+        if "plan_worst" in r:
+            cmds += "; planning a tick %s at worst" % _kb(r["plan_worst"])
         lines.append("%-17s %3d Hz  %s" % (r["name"], r["hz"], cmds))
     return lines
 

@@ -181,6 +181,7 @@ def advance(ctl, phone, clock, seconds):
     while clock.ms < end:
         clock.ms += 10 if period >= 10 else period
         if clock.ms % period == 0:
+            ctl.plan()  # main.py's loop plans the tick in its last ms before it falls due
             ctl.tick()
         phone.poll(clock.ms)
 
