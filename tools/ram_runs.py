@@ -172,8 +172,8 @@ def _interned(names):
     probes = {"/probe/" + k[4:]: v for k, v in compile_mpy(names, board_source({}), "all").items()}
     chunk = ("import sys\nsys.path.insert(0, '/probe')\nfor n in %r:\n"
              "    try:\n        __import__(n)\n    except SystemExit:\n        pass\n"
-             "sys.path.pop(0)\ngc.collect()" % (names,))
-    return [chunk], probes
+             "sys.path.pop(0)" % (names,))
+    return [chunk, "gc.collect()"], probes  # collected from a fresh chunk: the probes' code goes
 
 
 def kept_points(kind, points, intern=False):
