@@ -182,7 +182,7 @@ ERRORS = [
     ("gait hop", "err gait must be dualpod|crawl|trot"),
     ("torque maybe", "err torque must be on|off"),
     ("rate 30", "err hz must be 25|50|100"),
-    ("rate 100", "err rate 100 Hz needs 17806 us per tick at 57600 baud (compute 6000 + bus 11806: "
+    ("rate 100", "err rate 100 Hz needs 19842 us per tick at 57600 baud (compute 8036 + bus 11806: "
                  "goal+speed frame 11806) but the period is 10000 us; send 'baud 1000000' first"),
     ("help dance", "err unknown command 'dance' (try help)"),
 ]
@@ -606,18 +606,18 @@ def test_clock_gaps_count_as_overruns():
     r.now += 40 * 5  # four ticks lost between two that ran
     r.ctl.tick()
     assert r.ctl.overruns == 4
-    r.now += 79  # late but not a whole tick lost
+    r.now += 79  # no whole tick lost, but this one starts 39 ms late
     r.ctl.tick()
-    assert r.ctl.overruns == 4
-    r.tick(10)
-    assert r.ctl.overruns == 4
-    assert "overruns=4 " in r.reply("status")
+    assert r.ctl.overruns == 5
+    r.tick(10)  # on time again (the timer's phase is taken from the late tick)
+    assert r.ctl.overruns == 5
+    assert "overruns=5 " in r.reply("status")
     assert r.reply("rate 50") == "ok rate 50 Hz"
     r.tick(5)  # 20 ms apart now: no overrun
-    assert r.ctl.overruns == 4
+    assert r.ctl.overruns == 5
     r.now += 60
     r.ctl.tick()
-    assert r.ctl.overruns == 6
+    assert r.ctl.overruns == 7
 
 
 # ---------------------------------------------------------------- a fault inside the tick
