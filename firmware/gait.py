@@ -1,5 +1,6 @@
 """Walk geometry and the phase gaits: front/rear foot points, walk validation, dualpod and crawl."""
 from math import cos, sin, pi, sqrt
+from reach import height, mask, plane
 from replay import PhaseReplay
 from trajectory import ticks_for
 
@@ -40,6 +41,14 @@ def distance(p, q):
 
 def check_segment(kin, leg, a, b, samples=8):
     """Reason code of the first unreachable point on the segment a -> b (ends included)."""
+    g = kin.region[leg] if kin.region is not None else None
+    if g is not None and mask(g, a[0], a[1], a[2]) & mask(g, b[0], b[1], b[2]):
+        return 0  # both ends in one of the leg's reach regions: so is every point between
+    return sampled(kin, leg, a, b, samples)
+
+
+def sampled(kin, leg, a, b, samples=8):
+    """check_segment by samples only: samples + 1 points, a + (b - a) i / samples."""
     a0, a1, a2 = a[0], a[1], a[2]
     d0, d1, d2 = b[0] - a0, b[1] - a1, b[2] - a2
     for i in range(samples + 1):
@@ -54,20 +63,36 @@ def _lifted(p, lift):
     return [p[0], p[1], p[2] + lift]
 
 
+# The segments any gait may drive a foot along, between its points (home, front, rear, home
+# lifted, front lifted): start, stance, swing, put-down and the closing half-step.
+_SEGMENTS = ((0, 2), (0, 4), (1, 2), (2, 4), (4, 1), (2, 3), (1, 3), (3, 0), (1, 0))
+
+
 def check_walk(kin, home, front, rear, lift):
     """(leg, reason code) of the first unreachable foot path of a walk, or None.
 
-    Every segment any gait may drive a foot along is checked: start, stance, swing,
-    put-down and the closing half-step."""
+    Every segment any gait may drive a foot along is checked (sampled unless its ends share a
+    reach region: the same answer, found without the samples)."""
+    regions = kin.region
     for leg in range(len(home)):
         h, f, r = home[leg], front[leg], rear[leg]
-        hl, fl = _lifted(h, lift), _lifted(f, lift)
-        for a, b in ((h, r), (h, fl), (f, r), (r, fl), (fl, f), (r, hl), (f, hl), (hl, h),
-                     (f, h)):
-            code = check_segment(kin, leg, a, b)
-            if code:
-                return leg, code
+        g = regions[leg] if regions is not None else None
+        if g is not None:
+            hz, fz = h[2] + lift, f[2] + lift  # the lifted points
+            if (plane(g, h[0], h[1]) & plane(g, f[0], f[1]) & mask(g, r[0], r[1], r[2]) & height(g, h[2])
+                    & height(g, f[2]) & height(g, hz) & height(g, fz)):
+                continue  # the leg's five points in one region: so is each segment between them
+        pts = (h, f, r, _lifted(h, lift), _lifted(f, lift))
+        m = [mask(g, p[0], p[1], p[2]) for p in pts] if g is not None else _NONE
+        for i, j in _SEGMENTS:
+            if not m[i] & m[j]:
+                code = sampled(kin, leg, pts[i], pts[j])
+                if code:
+                    return leg, code
     return None
+
+
+_NONE = (0,) * 5
 
 
 # Phase tables: per leg (where, lift) or HOLD. Dualpod: thesis 3.3.4, pairs {0, 2}, {1, 3}.

@@ -3,6 +3,7 @@ from array import array
 from math import sqrt, atan2, acos, cos, sin, pi
 
 from compat import const
+from reach import regions
 
 # Joint angles (radians): theta = coxa yaw from the hip's mounting yaw (CCW +),
 # a1 = femur elevation above horizontal (up +), a0 = knee bend from the femur's
@@ -79,6 +80,7 @@ class LegKinematics:
         self._vert = [[None] * 3 for _ in range(4)]
         self.lo = list(cfg.limits_min)
         self.hi = list(cfg.limits_max)
+        self.region = regions(self, cfg.default_feet)  # (gait.check_segment's shortcut)
 
     def _build_knee_tables(self):
         """Femur inner angle and knee angle as functions of c^2, in servo units x 64.

@@ -95,8 +95,9 @@ class Steer:
         if self.active and ctl.torque:
             self.before_update()
 
-    def asked(self, x, y, w, z):
-        """The controller validated walk x y w at lift z (a phone walk ends a turn)."""
+    def asked(self, x, y, w, z, front, rear):
+        """The controller validated walk x y w at lift z, its points front and rear (a phone walk
+        ends a turn)."""
         if self.turn is not None and not self.turning_walk:
             self.turn = None  # the phone's walk takes over from a turn (or a heading trim)
         self._x, self._y, self._w = x, y, w
@@ -109,7 +110,7 @@ class Steer:
                     b = gait.turn_envelope(self.ctl.kin, self.ctl.home, x, y, w, z, BOUND)
                     remember(self._bounds, key, b)
                 self.bound = b
-                self._d2 = gait.spread(*gait.walk_points(self.ctl.home, x, y, w))
+                self._d2 = gait.spread(front, rear)
 
     def speed_asked(self):
         """The walk's speed as asked (a correction speeds the feet up a little)."""

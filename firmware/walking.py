@@ -61,7 +61,7 @@ class Walking:
             self._walk_key, self._walk_points = key, (front, rear)
         st = self.steer
         if st is not None:
-            st.asked(x, y, w, z)
+            st.asked(x, y, w, z, front, rear)
         if self.mode == WALK and not self.gait.stopping:
             asked = self.gait.speed if st is None else st.speed_asked()  # the hold may speed the feet
             if not (same and speed == asked):
