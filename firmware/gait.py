@@ -123,7 +123,8 @@ def spread(front, rear):
     m = 0.0
     for i in range(len(front)):
         f, r = front[i], rear[i]
-        d = (f[0] - r[0]) * (f[0] - r[0]) + (f[1] - r[1]) * (f[1] - r[1])
+        dx, dy = f[0] - r[0], f[1] - r[1]  # (each difference once: every float is a heap object)
+        d = dx * dx + dy * dy
         if d > m:
             m = d
     return m

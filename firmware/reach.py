@@ -62,7 +62,15 @@ def regions(kin, home):
     """The region of each leg (None where the limits leave none) for kinematics kin."""
     if kin._k_femur > 0:  # femur angle not monotone in c^2 (l2 > l3): no regions
         return None
-    return [_region(kin, leg, home[leg]) for leg in range(4)]
+    out = []
+    for leg in range(4):
+        g = _region(kin, leg, home[leg])
+        for o in out:  # a symmetric robot's legs have the same boxes: kept once
+            if g is not None and o is not None and o[13] == g[13]:
+                g = g[:13] + (o[13],)
+                break
+        out.append(g)
+    return out
 
 
 def _cone(kin, leg):
