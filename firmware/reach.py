@@ -14,7 +14,8 @@ S = const(64)     # foot coordinates in 1/64 cm
 _U = const(1024)  # unit vectors scaled by this
 _E = const(3)     # an integer point lies within 3/64 cm of the real one (int() truncates)
 _ANGLE = 0.01     # rad off the coxa's limits and the angle's wrap (about 2 servo units)
-_C2 = 0.05        # cm^2 off the reach limits (c^2 = r^2 + qz^2)
+_C2 = 1.0         # cm^2 off the reach limits (c^2 = r^2 + qz^2): the IK's knee tables
+                  # interpolate angles whose slope grows without bound there (< 0.03 units off)
 _UNITS = 1.0      # servo units off the femur's and tibia's limits (the IK rounds to +-0.5)
 # Boxes around the default foot's (r, qz), cm: (r below, r above, qz below, qz above), each
 # shrunk until it fits; the first for walks (the lift), the second for poses (the body up).
