@@ -43,8 +43,9 @@ class Walking:
         if same:
             front, rear = self._walk_points
         else:
-            # The keys' directions come back: each walk's reach (about 10 M instructions and
-            # 110 KB of float garbage on the board) is checked once, not at every change.
+            # The keys' directions come back: each walk's reach (about 0.1 M instructions and
+            # 0.5 KB on the board when its points are in reach regions, 10 M and 110 KB when
+            # sampled) is checked once, not at every change.
             why = self._checked.get(key, _UNCHECKED)
             if why is not None and why is not _UNCHECKED:
                 raise Refused(why)  # a new instance: a re-raised one grows its traceback
