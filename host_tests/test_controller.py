@@ -13,6 +13,7 @@ import controller
 import safety
 import machine
 import phone
+import rx28
 import rx28_bus
 from robot_config import RobotConfig
 
@@ -48,12 +49,24 @@ def assert_in_limits(frames):
 
 
 class FakeBus:
-    """Records every frame; `on_send` runs inside send (to re-enter the tick or to raise)."""
+    """Records every frame; `on_send` runs inside send (to re-enter the tick or to raise). No
+    servo ever answers a transaction (scan, servo setup, jog...): each one times out."""
+    baud = 57600
+    rx_start = rx_len = 0  # no reply bytes ever arrive
 
     def __init__(self):
         self.frames = []
         self.torque = []
         self.on_send = None
+
+    def read(self, sid, addr, count):
+        return rx28.TIMEOUT
+
+    def ping(self, sid):
+        return rx28.TIMEOUT, 0
+
+    def write_u8(self, sid, addr, value):
+        return rx28.TIMEOUT, 0
 
     def send(self, buf, n):
         self.frames.append(bytes(buf[:n]))
