@@ -10,7 +10,7 @@ import tempfile
 
 from tools import fwload
 from tools.fwload import FIRMWARE
-from tools.sim.servos import ServoBus
+from tools.sim.servos import ServoBus, wired_uart
 
 
 class _Lines:
@@ -62,15 +62,8 @@ class BoardRig:
         cfg = robot_config.RobotConfig()
         self.servos = servos = ServoBus(cfg.servo_ids, cfg.centres)
         servos.set_baud(self.board.SERVO_BAUD)
-        orig, board = m.UART, self.board
-
-        class WiredUART(orig):
-            def __init__(s, id, *a, **kw):
-                orig.__init__(s, id, *a, **kw)
-                if id == board.SERVO_UART:
-                    s.peer = lambda data: servos.receive(data, s.baudrate)
-
-        m.UART = WiredUART
+        orig = m.UART
+        m.UART = wired_uart(orig, self.board.SERVO_UART, servos.receive)
         st.callback(setattr, m, "UART", orig)
         cwd = os.getcwd()
         os.chdir(flash)

@@ -22,7 +22,7 @@ from tools.sim.links import SerialLink, TcpLink
 from tools.sim.metrics import run_metrics, summary
 from tools.sim.player import ScriptPlayer
 from tools.sim.script import SERVO_SETTINGS, SERVO_STATES, parse_script
-from tools.sim.servos import ServoBus
+from tools.sim.servos import ServoBus, wired_uart
 
 __all__ = ["ROOT", "Simulation", "SimEnd", "Interrupted", "parse_script", "SERVO_SETTINGS", "SERVO_STATES",
            "TcpLink", "SerialLink", "main", "summary", "write_outputs", "gl_problem",
@@ -184,14 +184,7 @@ class Simulation(SimClock, ScriptPlayer, BluetoothSide, Bodies):
         bus.on_sync = self.on_sync
         # The servo UART exists once main.py opened it: hook the bus up then.
         orig_uart = machine.UART
-
-        class WiredUART(orig_uart):
-            def __init__(s, id, *a, **kw):
-                orig_uart.__init__(s, id, *a, **kw)
-                if id == board.SERVO_UART:
-                    s.peer = lambda data: bus.receive(data, s.baudrate)
-
-        machine.UART = WiredUART
+        machine.UART = wired_uart(orig_uart, board.SERVO_UART, bus.receive)
         self.wall0 = wall0 = _time.perf_counter()
         cwd = os.getcwd()
         flash = self.flash_dir or tempfile.mkdtemp(prefix="sim-flash-")

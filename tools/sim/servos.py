@@ -67,6 +67,17 @@ def collide(replies, skew=COLLISION_SKEW_BITS):
     return bytes(out)
 
 
+def wired_uart(uart_class, servo_uart, receive):
+    """A subclass of the stub machine's UART whose servo UART (id servo_uart) is answered by
+    receive(data, baud): the simulated servos hooked to the port main.py opens."""
+    class WiredUART(uart_class):
+        def __init__(self, id, *a, **kw):
+            uart_class.__init__(self, id, *a, **kw)
+            if id == servo_uart:
+                self.peer = lambda data: receive(data, self.baudrate)
+    return WiredUART
+
+
 class SimServo:
     """One RX-28's control table (factory defaults) and its true calibration."""
 
