@@ -32,6 +32,7 @@ class ServoOut:
         self._held = [-1] * 12  # moving speed each servo holds (-1: never written)
         self.pos_frame = rx28.SyncPositionFrame(cfg.servo_ids, speed=False)
         self.speed_frame = rx28.SyncPositionFrame(cfg.servo_ids)
+        self._pos_ready = False  # pos_frame holds the values of _sent, sealed (a still tick resends it)
         self.frames = 0  # frames sent
         self.speed_frames = 0  # of which carried moving speeds
         self.retime()
@@ -60,9 +61,11 @@ class ServoOut:
         read is due unless both fit. -> True when the tick has room for the health read."""
         units, prev = self.units, self._sent
         want, held = self._want, self._held  # (4 names at once would build a tuple per tick)
-        changed = False
+        changed = moved = False
         for n in range(12):
             u = units[n]
+            if u != prev[n]:
+                moved = True
             if ff:
                 d = u - prev[n] if u > prev[n] else prev[n] - u
                 speed = (d * self._ff_gain) >> 8
@@ -72,10 +75,17 @@ class ServoOut:
                 changed = True
             prev[n] = u
         with_speed = changed and (self.speed_and_read or not read_due)
-        frame = self.speed_frame if with_speed else self.pos_frame
-        for n in range(12):
-            frame.set(n, units[n], want[n])
-        buf = frame.seal()  # None only if a servo value was refused (never set)
+        if moved:
+            self._pos_ready = False
+        if with_speed or not self._pos_ready:
+            frame = self.speed_frame if with_speed else self.pos_frame
+            for n in range(12):
+                frame.set(n, units[n], want[n])
+            buf = frame.seal()  # None only if a servo value was refused (never set)
+            if not with_speed:
+                self._pos_ready = buf is not None
+        else:  # the same positions as the goal-position frame already built and sealed: resend it
+            buf = self.pos_frame.buf
         # 0 sent: a main-loop transaction holds the bus (rx28_bus); the next tick sends again
         if buf is not None and self.bus is not None and self.bus.send(buf, len(buf)):
             self.frames += 1
