@@ -24,6 +24,7 @@ TORQUE_LIMIT_MAX = const(1023)
 SHUTDOWN_DEFAULT = const(0x24)  # RX-28 Alarm Shutdown (18) factory value: overheating + overload
 
 _NO_ERROR = (rx28.OK, rx28.SERVO_ERROR)
+_STOP_ERRORS = rx28.ERR_OVERLOAD | rx28.ERR_VOLTAGE  # error bits that stop motion (_stopping)
 _WARN_BITS = ((rx28.ERR_ANGLE, "angle limit"), (rx28.ERR_RANGE, "range"),
               (rx28.ERR_CHECKSUM, "checksum"), (rx28.ERR_INSTRUCTION, "instruction"))
 
@@ -222,6 +223,13 @@ class HealthMonitor:
 
     def fault(self):
         """First motion-stopping (servo_id, reason) in servo order, or None."""
+        # The tick asks every period: rule out every cause of _stopping() at once first.
+        if not (True in self._hot or True in self._low or max(self.misses) >= MISS_LIMIT):
+            for e in self.error:
+                if e & _STOP_ERRORS:
+                    break
+            else:
+                return None
         for n in range(len(self.ids)):
             why = self._stopping(n)
             if why:

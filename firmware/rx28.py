@@ -61,6 +61,7 @@ _TRUNC = const(1)
 _BAD = const(2)
 _OTHER = const(4)
 _TIMEOUT_RESULT = (TIMEOUT, 0, 0)
+_OK_RESULTS = tuple((OK, 0, n) for n in range(9))  # parse_status of an error-free reply of n params
 
 
 def load_signed(raw):
@@ -300,6 +301,8 @@ def parse_status(data, n, expected_id, params_out, start=0):
             m = np if np < len(params_out) else len(params_out)
             for k in range(m):
                 params_out[k] = data[i + 5 + k]
+        if not err and np < len(_OK_RESULTS):
+            return _OK_RESULTS[np]  # (no tuple built: the tick's health read parses one a period)
         return (SERVO_ERROR if err else OK, err, np)
     if seen & _TRUNC:
         return (TRUNCATED, 0, 0)

@@ -40,6 +40,8 @@ class Bus:
         self.tx = bytearray(MAX_PACKET)
         self.rx = bytearray(2 * MAX_PACKET)  # room for our own echo plus the longest reply
         self._rxmv = memoryview(self.rx)
+        self._head = self._rxmv  # rx[:_head_n], kept: a health reply of the same length reuses it
+        self._head_n = len(self.rx)
         self.params = bytearray(MAX_PACKET)
         self._req = bytearray(8)  # the READ of request(): kept to tell its echo from a reply
         self._pending = -1        # id whose reply collect() picks up, -1: none
@@ -177,7 +179,14 @@ class Bus:
         self._pending = -1
         u, rx = self.uart, self.rx
         k = u.any()
-        got = (u.readinto(self._rxmv[:k if k < len(rx) else len(rx)]) or 0) if k else 0
+        got = 0
+        if k:
+            if k > len(rx):
+                k = len(rx)
+            if k != self._head_n:  # (a new slice allocates: the tick's replies are all one length)
+                self._head = self._rxmv[:k]
+                self._head_n = k
+            got = u.readinto(self._head) or 0
         skip = _echo_end(rx, got, self._req, 8)
         res = parse_status(rx, got, sid, self.params, skip)
         c = res[0]
