@@ -81,11 +81,8 @@ class Controller(Ticker, Planner, Walking, Safety):
     def _step(self):
         if self._planned:
             self._planned = False
-            m, nxt, units = self._moved, self._next, self.units
-            if m:
-                for i in range(12):
-                    if m & (1 << (i // 3)):
-                        units[i] = nxt[i]
+            if self._moved:
+                self._take(self._moved)
             if self._skip:
                 return
         elif not self.bus_paused and self.torque:
@@ -112,6 +109,13 @@ class Controller(Ticker, Planner, Walking, Safety):
                 self._check_health()
             else:
                 self._since_read += 1
+
+    def _take(self, m):
+        # the planned values of the legs in m (apart from _step: its frame stays on the C stack)
+        nxt, units = self._next, self.units
+        for i in range(12):
+            if m & (1 << (i // 3)):
+                units[i] = nxt[i]
 
     def solve_all(self):
         """Servo values for the current foot points (boot, after calibration changes)

@@ -77,16 +77,20 @@ class Bus:
             n = len(frame)
         if n == 0 or n > len(frame):
             return 0
+        # a whole frame (the hot path) goes out as is: no slice, no allocation
+        self._drive(frame if n == len(frame) else memoryview(frame)[:n])
+        self.frames_sent += 1
+        return n
+
+    def _drive(self, data):
+        # (its own small frame: with the try in _send, the tick's calls had heap-allocated frames)
         self.de.value(1)
         try:
-            # a whole frame (the hot path) goes out as is: no slice, no allocation
-            self.uart.write(frame if n == len(frame) else memoryview(frame)[:n])
+            self.uart.write(data)
             if self.flush_before_release:
                 self.uart.flush()
         finally:
             self.de.value(0)  # a stuck driver would silence the whole bus
-        self.frames_sent += 1
-        return n
 
     def drain(self):
         # readinto(buf) waits timeout_char (2 ms) after the last byte unless buf is just what is there

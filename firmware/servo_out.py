@@ -59,31 +59,10 @@ class ServoOut:
         makes each servo arrive at its goal just as the next tick starts; 0 = full speed) go
         out only when a servo's differs from the one it holds, and not on a tick whose health
         read is due unless both fit. -> True when the tick has room for the health read."""
-        units, prev = self.units, self._sent
-        want, held = self._want, self._held  # (4 names at once would build a tuple per tick)
-        changed = moved = False
-        for n in range(12):
-            u = units[n]
-            if u != prev[n]:
-                moved = True
-            if ff:
-                d = u - prev[n] if u > prev[n] else prev[n] - u
-                speed = (d * self._ff_gain) >> 8
-                speed = 1 if speed < 1 else (rx28.SPEED_MAX if speed > rx28.SPEED_MAX else speed)
-            want[n] = speed
-            if speed != held[n]:
-                changed = True
-            prev[n] = u
-        with_speed = changed and (self.speed_and_read or not read_due)
-        if moved:
-            self._pos_ready = False
+        # (split in small methods: a frame of more than 11 words would be heap-allocated)
+        with_speed = self._speeds(speed, ff) and (self.speed_and_read or not read_due)
         if with_speed or not self._pos_ready:
-            frame = self.speed_frame if with_speed else self.pos_frame
-            for n in range(12):
-                frame.set(n, units[n], want[n])
-            buf = frame.seal()  # None only if a servo value was refused (never set)
-            if not with_speed:
-                self._pos_ready = buf is not None
+            buf = self._build(self.speed_frame if with_speed else self.pos_frame)
         else:  # the same positions as the goal-position frame already built and sealed: resend it
             buf = self.pos_frame.buf
         # 0 sent: a main-loop transaction holds the bus (rx28_bus); the next tick sends again
@@ -91,7 +70,39 @@ class ServoOut:
             self.frames += 1
             if with_speed:
                 self.speed_frames += 1
-                for n in range(12):
-                    held[n] = want[n]
+                self._held[:] = self._want  # (a slice assignment of equal length allocates nothing)
         self.bus_us = self.speed_us if with_speed else self.pos_us
         return self.speed_and_read or not with_speed
+
+    def _speeds(self, speed, ff):
+        """This tick's moving speeds into _want, its servo values into _sent -> True when a
+        servo's speed differs from the one it holds."""
+        want = self._want
+        if ff:
+            self._feed(self.units, self._sent, want)
+        elif want.count(speed) != 12:
+            for n in range(12):
+                want[n] = speed
+        if self.units != self._sent:
+            self._pos_ready = False
+            self._sent[:] = self.units
+        return want != self._held
+
+    def _feed(self, units, prev, want):
+        gain, top = self._ff_gain, rx28.SPEED_MAX
+        for n in range(12):
+            u = units[n]
+            d = u - prev[n] if u > prev[n] else prev[n] - u
+            speed = (d * gain) >> 8
+            want[n] = 1 if speed < 1 else (top if speed > top else speed)
+
+    def _build(self, frame):
+        """Every servo value (and speed) into frame -> its sealed bytes (None only if a servo
+        value was refused and never set)."""
+        units, want = self.units, self._want
+        for n in range(12):
+            frame.set(n, units[n], want[n])
+        buf = frame.seal()
+        if frame is self.pos_frame:
+            self._pos_ready = buf is not None
+        return buf
