@@ -215,6 +215,7 @@ class SyncPositionFrame:
         self.buf = bytearray(self.length)
         build_sync_write(self.buf, GOAL_POSITION, self.width, self.ids, bytearray(self.width * n))
         self._unset = (1 << n) - 1  # servos never set: their zeros must not reach the bus
+        self._fixed = ~checksum(self.buf, 2, self.length - 1) & 0xFF  # sum of the non-data bytes (mod 256)
 
     def set(self, index, position, speed=0):
         """Servo index's goal (and moving speed, in a frame that carries it) -> False if refused."""
@@ -230,6 +231,32 @@ class SyncPositionFrame:
             b[o + 3] = speed >> 8
         self._unset &= ~(1 << index)
         return True
+
+    def fill(self, positions, speeds):
+        """set(n, positions[n], speeds[n]) for every servo, then seal() -> the frame or None.
+        (The tick's way: no call per servo, the checksum summed from the values written.)"""
+        b, step, total = self.buf, self.width + 1, self._fixed  # (4 names at once: a tuple)
+        o = 8
+        refused = False
+        for n in range(self.count):
+            p = positions[n]
+            v = speeds[n]
+            if isinstance(p, int) and 0 <= p <= POSITION_MAX and isinstance(v, int) and 0 <= v <= SPEED_MAX:
+                b[o] = p & 0xFF
+                b[o + 1] = p >> 8
+                total += (p & 0xFF) + (p >> 8)
+                if step == 5:
+                    b[o + 2] = v & 0xFF
+                    b[o + 3] = v >> 8
+                    total += (v & 0xFF) + (v >> 8)
+                self._unset &= ~(1 << n)
+            else:
+                refused = True  # its old bytes stay: seal() sums the buffer
+            o += step
+        if refused or self._unset:
+            return self.seal()
+        b[self.length - 1] = ~total & 0xFF
+        return b
 
     def complete(self):
         return self._unset == 0

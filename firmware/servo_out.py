@@ -20,6 +20,12 @@ def health_us(baud, delay_us=HEALTH_RETURN_DELAY_US):
     return rx28.wire_us(8, baud) + delay_us + rx28.wire_us(10, baud)
 
 
+def _copy(dst, src):
+    # (not dst[:] = src: a list's slice is built on the heap, 16 B a tick)
+    for n in range(12):
+        dst[n] = src[n]
+
+
 class ServoOut:
     """The 12 servo values of the tick (`units`, written by the IK) and the frames that send them."""
 
@@ -70,7 +76,7 @@ class ServoOut:
             self.frames += 1
             if with_speed:
                 self.speed_frames += 1
-                self._held[:] = self._want  # (a slice assignment of equal length allocates nothing)
+                _copy(self._held, self._want)
         self.bus_us = self.speed_us if with_speed else self.pos_us
         return self.speed_and_read or not with_speed
 
@@ -85,7 +91,7 @@ class ServoOut:
                 want[n] = speed
         if self.units != self._sent:
             self._pos_ready = False
-            self._sent[:] = self.units
+            _copy(self._sent, self.units)
         return want != self._held
 
     def _feed(self, units, prev, want):
@@ -99,10 +105,7 @@ class ServoOut:
     def _build(self, frame):
         """Every servo value (and speed) into frame -> its sealed bytes (None only if a servo
         value was refused and never set)."""
-        units, want = self.units, self._want
-        for n in range(12):
-            frame.set(n, units[n], want[n])
-        buf = frame.seal()
+        buf = frame.fill(self.units, self._want)
         if frame is self.pos_frame:
             self._pos_ready = buf is not None
         return buf
