@@ -40,8 +40,8 @@ def _inject(r, bus, stage, exc):
         sw = Switch(exc, ctl.kin.solve)
         ctl.kin.solve = sw
     elif stage == "frame":
-        sw = Switch(exc, ctl.out.pos_frame.seal)  # goal positions: the frame of every steady tick
-        ctl.out.pos_frame.seal = sw
+        sw = Switch(exc, ctl.out.pos_frame.fill)  # goal positions (built every tick until one is sealed)
+        ctl.out.pos_frame.fill = sw
     elif stage == "bus write":
         sw = Switch(exc)
         bus.on_send = sw
