@@ -196,3 +196,23 @@ def test_wire_time():
 def test_load_signed():
     assert rx28.load_signed(100) == 100
     assert rx28.load_signed(1024 + 100) == -100
+
+
+@pytest.mark.parametrize("speed", [True, False])
+def test_fill_writes_what_set_and_seal_write(speed):
+    """fill() (the tick's one call, checksum summed from the values) gives set() + seal()'s bytes,
+    refused values (out of range, not int) included: those keep their old bytes."""
+    import random
+    rnd = random.Random(7)
+    ids = list(range(1, 13))
+    for _ in range(200):
+        a, b = rx28.SyncPositionFrame(ids, speed=speed), rx28.SyncPositionFrame(ids, speed=speed)
+        for _ in range(3):
+            pos = [rnd.choice((-1, 1024, 3.0, None)) if rnd.random() < 0.1 else rnd.randint(0, 1023)
+                   for _ in ids]
+            spd = [1024 if rnd.random() < 0.05 else rnd.randint(0, 1023) for _ in ids]
+            for n in range(12):
+                a.set(n, pos[n], spd[n])
+            want, got = a.seal(), b.fill(pos, spd)
+            assert (want is None) == (got is None)
+            assert got is None or bytes(got) == bytes(want)
