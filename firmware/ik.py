@@ -25,6 +25,7 @@ _RAD = pi / 180
 _UNITS_PER_RAD = (180 / pi) * (1023 / 300)
 _KNEE_STEPS = const(1024)  # knee table entries over the reach, c^2 from (l3-l2)^2 to (l2+l3)^2
 _FIX = const(64)           # knee table values are servo units x 64
+_tables = None             # the last knee tables built: (key, beta, knee), shared, never written
 
 
 def clamp_unit(v):
@@ -88,9 +89,24 @@ class LegKinematics:
         Both angles depend only on c^2 (hip-to-foot distance squared). The control tick
         interpolates them in integers instead of computing two acos and their conversions
         per leg: each float is a heap object on the board. Table error < 0.01 unit."""
+        global _tables
         span = self._far2 - self._near2
         self._kscale = 256 * _KNEE_STEPS / span  # index in 1/256 steps
         self._kbase = int(self._near2 * self._kscale)
+        # The tables depend on the link lengths and the reach only, not on the calibration:
+        # a calibration change reuses them (building them allocates ~270 KB of floats).
+        key = (self.l2, self.l3, self._far2)
+        if _tables is None or _tables[0] != key:
+            _tables = (key,) + self._knee_arrays(span)
+        self._beta = _tables[1]
+        self._knee = _tables[2]
+        # Servo value x 64, plus the 32 that makes ">> 6" round: femur = atan2(...) * _g64
+        # + _o64 + direction * beta; tibia = _o64i + direction * knee.
+        self._g64 = [v * _FIX for v in self.gain]
+        self._o64 = [(v - 0.5) * _FIX + 32 for v in self.offset]
+        self._o64i = [int(v) for v in self._o64]
+
+    def _knee_arrays(self, span):
         # 16-bit entries (angles in [0, pi] are 0..39300), filled in place: no 4 KB list first.
         beta = array("H", range(_KNEE_STEPS + 2))
         knee = array("H", range(_KNEE_STEPS + 2))
@@ -100,13 +116,7 @@ class LegKinematics:
             b, k = self._inner_angles(c2)
             beta[i] = int(b * g + 0.5)
             knee[i] = int(k * g + 0.5)
-        self._beta = beta
-        self._knee = knee
-        # Servo value x 64, plus the 32 that makes ">> 6" round: femur = atan2(...) * _g64
-        # + _o64 + direction * beta; tibia = _o64i + direction * knee.
-        self._g64 = [v * _FIX for v in self.gain]
-        self._o64 = [(v - 0.5) * _FIX + 32 for v in self.offset]
-        self._o64i = [int(v) for v in self._o64]
+        return beta, knee
 
     def _reach(self, leg, x, y, z):
         """Horizontal and vertical parts of a body point into the caches; OK or a reach reason."""
