@@ -38,30 +38,89 @@ OUT_OF_RANGE = "out of range"  # checksum fine but apply_calibration() refused i
 # JSON that does not parse and lacks that ending was cut short ("partial"), otherwise "corrupt".
 
 
+class Crc:
+    """CRC-32 (IEEE 802.3, the values of zlib.crc32) of text fed in pieces, pure Python."""
+    # In two 16-bit halves: a 32-bit int is a heap object on the board (~180 KB a file).
+
+    def __init__(self, crc=0):
+        self.hi = ~(crc >> 16) & 0xFFFF
+        self.lo = ~crc & 0xFFFF
+
+    def add(self, data):
+        """Feed a str or bytes-like."""
+        hi, lo = self.hi, self.lo
+        for b in data:
+            if isinstance(b, str):
+                b = ord(b)
+            lo ^= b
+            for _ in range(8):
+                odd = lo & 1
+                lo = (lo >> 1) | ((hi & 1) << 15)
+                hi >>= 1
+                if odd:
+                    hi ^= 0xEDB8
+                    lo ^= 0x8320
+        self.hi, self.lo = hi, lo
+
+    def value(self):
+        return ((self.hi ^ 0xFFFF) << 16) | (self.lo ^ 0xFFFF)
+
+
 def crc32(data, crc=0):
-    """CRC-32 (IEEE 802.3, same values as zlib.crc32) of a str or bytes-like, pure Python."""
-    crc = ~crc & 0xFFFFFFFF
-    for b in data:
-        if isinstance(b, str):
-            b = ord(b)
-        crc ^= b
-        for _ in range(8):
-            crc = (crc >> 1) ^ 0xEDB88320 if crc & 1 else crc >> 1
-    return ~crc & 0xFFFFFFFF
+    """CRC-32 of a str or bytes-like (crc: the CRC of what came before it)."""
+    c = Crc(crc)
+    c.add(data)
+    return c.value()
 
 
-def _value_text(v):
-    return "[" + ", ".join([str(x) for x in v]) + "]" if isinstance(v, list) else str(v)
+def _emit(calib, out):
+    """The canonical text of the "calib" object, piece by piece into out(str): no whole copy."""
+    out("{")
+    sep = False
+    for f in FIELDS:
+        k = f[0]
+        if k not in calib:
+            continue
+        if sep:
+            out(", ")
+        sep = True
+        out('"')
+        out(k)
+        out('": ')
+        v = calib[k]
+        if isinstance(v, list):
+            out("[")
+            for i in range(len(v)):
+                if i:
+                    out(", ")
+                out(str(v[i]))
+            out("]")
+        else:
+            out(str(v))
+    out("}")
+
+
+def _emit_file(calib, out):
+    """The whole file for calib, piece by piece into out(str)."""
+    crc = Crc()
+    _emit(calib, crc.add)
+    out('{"format": %d, "crc32": %d, "calib": ' % (FORMAT_VERSION, crc.value()))
+    _emit(calib, out)
+    out("}\n")
+
+
+def _joined(emit, calib):
+    parts = []
+    emit(calib, parts.append)
+    return "".join(parts)
 
 
 def _payload_text(calib):
-    return "{" + ", ".join(['"%s": %s' % (f[0], _value_text(calib[f[0]]))
-                            for f in FIELDS if f[0] in calib]) + "}"
+    return _joined(_emit, calib)
 
 
 def _file_text(calib):
-    payload = _payload_text(calib)
-    return '{"format": %d, "crc32": %d, "calib": %s}\n' % (FORMAT_VERSION, crc32(payload), payload)
+    return _joined(_emit_file, calib)
 
 
 def _kind(path):
@@ -101,8 +160,9 @@ def _check_calib(calib):
     return None
 
 
-def _parse(path):
-    """Read and check a calibration file -> (status, message, calib or None). Never raises."""
+def _parse(path, cfg):
+    """Read and check a calibration file (cfg's values where it has none) -> (status, message,
+    calib or None). Never raises."""
     kind = _kind(path)
     if kind != "file":
         return MISSING if kind is None else CORRUPT, "%s is %s" % (
@@ -144,14 +204,15 @@ def _parse(path):
     if why:
         return CORRUPT, "%s: %s" % (path, why), None
     crc = doc.get("crc32")
-    if not _int(crc) or crc != crc32(_payload_text(calib)):
+    c = Crc()
+    _emit(calib, c.add)
+    if not _int(crc) or crc != c.value():
         return CORRUPT, "%s: checksum mismatch" % path, None
-    probe = RobotConfig()  # range check without touching the caller's cfg
     try:
-        why = apply_calibration(probe, calib)
+        why = _checked(cfg, calib)  # the range check, cfg untouched
     except Exception as e:  # noqa: BLE001
         why = repr(e)
-    if why:
+    if isinstance(why, str):
         return OUT_OF_RANGE, "%s: %s" % (path, why), None
     return SAVED, "calibration loaded from %s" % path, calib
 
@@ -168,6 +229,17 @@ def apply_calibration(cfg, data):
     """Take centres/directions/limits from a dict into cfg; returns None or an error string.
 
     Everything is checked before anything changes, so a bad dict changes nothing."""
+    new = _checked(cfg, data)
+    if isinstance(new, str):
+        return new
+    for key in new:
+        setattr(cfg, key, new[key])
+    return None
+
+
+def _checked(cfg, data):
+    """data's calibration (cfg's values where it has none), checked -> {cfg attribute: value}
+    or an error string; cfg is not touched."""
     new = {}
     for key in ("centres", "directions", "limits_min", "limits_max"):
         vals = data.get(key, getattr(cfg, key))
@@ -196,14 +268,12 @@ def apply_calibration(cfg, data):
             return "servo %d: limits must satisfy 0 <= min < max <= 1023" % sid
         if not lo <= c <= hi:
             return "servo %d: centre %d outside its limits %d..%d" % (sid, c, lo, hi)
-    for key in new:
-        setattr(cfg, key, new[key])
     # The rate a file holds is where to look for the servos at boot; the live rate
     # (servo_baud) changes only when the bus really switched (main.py, `baud`).
-    cfg.saved_baud = bps
-    cfg.servo_delay_us = delay
-    cfg.battery_dv = cut
-    return None
+    new["saved_baud"] = bps
+    new["servo_delay_us"] = delay
+    new["battery_dv"] = cut
+    return new
 
 
 def stance_problem(cfg):
@@ -249,14 +319,14 @@ def load(cfg, path=DEFAULT_PATH):
 def _load(cfg, path):
     try:
         if _kind(path) is not None:
-            status, message, calib = _parse(path)
+            status, message, calib = _parse(path, cfg)
             if status != SAVED:
                 return status, message
             return _apply(cfg, calib, message)
         tmp = path + ".tmp"
         if _kind(tmp) is None:
             return MISSING, "no calibration file %s: defaults kept" % path
-        status, message, calib = _parse(tmp)
+        status, message, calib = _parse(tmp, cfg)
         if status != SAVED:
             return MISSING, "no calibration file %s: defaults kept (%s: ignored)" % (path, message)
         try:
@@ -284,11 +354,10 @@ def save(cfg, path=DEFAULT_PATH, feed=None):
             return "not saved: %s" % why
         if _kind(tmp) == "directory":
             return "not saved: %s is a directory; remove it" % tmp
-        text = _file_text(calib)
         feed()
-        why = _write(tmp, text, feed)
+        why = _write(tmp, calib, feed)
         if why is None:
-            status, message, back = _parse(tmp)
+            status, message, back = _parse(tmp, cfg)
             if status != SAVED or back != calib:
                 why = "read-back of %s failed (%s)" % (tmp, message)
         if why is None:
@@ -310,10 +379,25 @@ def _nothing():
     pass
 
 
-def _write(tmp, text, feed):
+class _Sink:
+    """save()'s open file: takes the pieces, counts what was asked and what was written."""
+
+    def __init__(self, f):
+        self.f = f
+        self.want = 0
+        self.got = 0
+
+    def put(self, s):
+        n = self.f.write(s)
+        self.want += len(s)
+        self.got += len(s) if n is None else n
+
+
+def _write(tmp, calib, feed):
     f = open(tmp, "w")
+    sink = _Sink(f)
     try:
-        n = f.write(text)
+        _emit_file(calib, sink.put)  # in small pieces: no copy of the whole text
         f.flush()
         if hasattr(os, "fsync") and hasattr(f, "fileno"):  # CPython
             os.fsync(f.fileno())
@@ -321,8 +405,8 @@ def _write(tmp, text, feed):
     finally:
         f.close()
         feed()
-    if n is not None and n != len(text):
-        return "short write to %s (%d of %d bytes)" % (tmp, n, len(text))
+    if sink.got != sink.want:
+        return "short write to %s (%d of %d bytes)" % (tmp, sink.got, sink.want)
     return None
 
 

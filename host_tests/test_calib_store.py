@@ -251,7 +251,7 @@ def test_format_takes_the_optional_servo_baud(tmp_path):
     calib = cs.calibration(RobotConfig())
     text = cs._file_text(calib)
     assert text.endswith(', "limits_max": %s, "servo_baud": 57600, "servo_delay_us": 500, "battery_dv": 140}}\n'
-                         % cs._value_text(calib["limits_max"]))
+                         % ("[" + ", ".join(str(v) for v in calib["limits_max"]) + "]"))
     assert cs._check_calib(calib) is None
     old_calib = dict(calib)
     for field in ("servo_baud", "servo_delay_us", "battery_dv"):
