@@ -1,8 +1,9 @@
 """Calibration and servo-health command handlers (calib, jog, set, teach, capture, ...) for the phone.
 
-Loaded by the phone for one command and released after it (phone.ON_DEMAND): keep no state here."""
+Loaded by the phone for one command and released after it (phone.ON_DEMAND): keep no state here.
+calib_store is imported only by the commands that edit or store the calibration (teach, calib,
+jog, set and health do without it)."""
 import bt_cmd
-import calib_store
 import rx28
 from modes import POSE, TEACH, WALK
 from robot_config import N_SERVOS
@@ -18,7 +19,7 @@ class Calibration:
         self.ctl = ctl
         self.cfg = ctl.cfg
         self.bus = ctl.bus
-        self.path = store_path or calib_store.DEFAULT_PATH
+        self.path = store_path  # None: calib_store.DEFAULT_PATH
 
     def _still(self):
         """An err reply while the robot moves (calibration changes need it still), else None."""
@@ -67,6 +68,7 @@ class Calibration:
 
     def capture(self, a):
         """Present positions of all 12 servos become their centres (the calibration pose)."""
+        import calib_store
         cfg = self.cfg
         bad = self._still() or self._need_bus()
         if bad:
@@ -106,6 +108,7 @@ class Calibration:
         return self._edit(a[0], "limits_min", a[1], ("limits_max", a[2]))
 
     def _edit(self, sid, key, value, also):
+        import calib_store
         bad = self._still()
         if bad:
             return bad
@@ -128,15 +131,18 @@ class Calibration:
         if self.ctl.mode in (WALK, POSE):
             return bt_cmd.err("save refused while moving (%s): flash writes stall the ticks; send 'stop' first"
                               % self.ctl.mode)
-        problem = calib_store.save(self.cfg, self.path, self.ctl.on_flash)
-        return bt_cmd.err("save failed: " + problem) if problem else bt_cmd.ok("saved to " + self.path)
+        import calib_store
+        path = self.path or calib_store.DEFAULT_PATH
+        problem = calib_store.save(self.cfg, path, self.ctl.on_flash)
+        return bt_cmd.err("save failed: " + problem) if problem else bt_cmd.ok("saved to " + path)
 
     def revert(self, a):
+        import calib_store
         bad = self._still()
         if bad:
             return bad
         before = calib_store.calibration(self.cfg)
-        status, message = calib_store.load(self.cfg, self.path)
+        status, message = calib_store.load(self.cfg, self.path or calib_store.DEFAULT_PATH)
         if status != "saved":
             return bt_cmd.err("revert: %s (nothing changed)" % message)
         self.ctl.recalibrated(before)
@@ -144,6 +150,7 @@ class Calibration:
         return bt_cmd.ok("reloaded the saved calibration")
 
     def factory(self, a):
+        import calib_store
         bad = self._still()
         if bad:
             return bad
