@@ -95,22 +95,39 @@ def _units_ok(kin, n, a, b):
     return min(u, v) >= kin.lo[n] + _UNITS and max(u, v) <= kin.hi[n] - _UNITS
 
 
+_BOUNDS = {}  # (link lengths, reach, box) -> _bounds(): a calibration change reuses them
+
+
 def fits(kin, leg, r0, r1, q0, q1):
     """Every (r, qz) of the box [r0, r1] x [q0, q1] is within reach and the joints' limits."""
-    if r0 < 0.5 or r1 <= r0 or q1 <= q0:
+    key = (kin.l2, kin.l3, kin._far2, r0, r1, q0, q1)
+    b = _BOUNDS.get(key, 0)
+    if b == 0:
+        if len(_BOUNDS) >= 32:
+            _BOUNDS.clear()
+        b = _BOUNDS[key] = _bounds(kin, r0, r1, q0, q1)
+    if b is None:
         return False
+    n = leg * 3
+    return _units_ok(kin, n + 1, b[0], b[1]) and _units_ok(kin, n + 2, b[2], b[3])
+
+
+def _bounds(kin, r0, r1, q0, q1):
+    """(femur angle low, high, knee angle low, high) over the box, or None if it leaves the
+    reach: geometry only (link lengths), no calibration."""
+    if r0 < 0.5 or r1 <= r0 or q1 <= q0:
+        return None
     qmin = 0.0 if q0 <= 0.0 <= q1 else min(q0 * q0, q1 * q1)
     c2min, c2max = r0 * r0 + qmin, r1 * r1 + max(q0 * q0, q1 * q1)
     if c2min < kin._near2 + _C2 or c2max > kin._far2 - _C2:
-        return False
+        return None
     alo = ahi = atan2(q0, r0)  # atan2 is monotone in r and in qz (r > 0): corners bound it
     for r, q in ((r0, q1), (r1, q0), (r1, q1)):
         t = atan2(q, r)
         alo, ahi = min(alo, t), max(ahi, t)
     b_far, k_far = kin._inner_angles(c2max)  # both angles fall as c^2 grows
     b_near, k_near = kin._inner_angles(c2min)
-    n = leg * 3
-    return _units_ok(kin, n + 1, alo + b_far, ahi + b_near) and _units_ok(kin, n + 2, k_far, k_near)
+    return alo + b_far, ahi + b_near, k_far, k_near
 
 
 def _region(kin, leg, foot):
