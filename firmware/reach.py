@@ -95,26 +95,12 @@ def _units_ok(kin, n, a, b):
     return min(u, v) >= kin.lo[n] + _UNITS and max(u, v) <= kin.hi[n] - _UNITS
 
 
-_BOUNDS = {}  # (link lengths, reach, box) -> _bounds(): a calibration change reuses them
-
-
-def fits(kin, leg, r0, r1, q0, q1):
-    """Every (r, qz) of the box [r0, r1] x [q0, q1] is within reach and the joints' limits."""
-    key = (kin.l2, kin.l3, kin._far2, r0, r1, q0, q1)
-    b = _BOUNDS.get(key, 0)
-    if b == 0:
-        if len(_BOUNDS) >= 32:
-            _BOUNDS.clear()
-        b = _BOUNDS[key] = _bounds(kin, r0, r1, q0, q1)
-    if b is None:
-        return False
-    n = leg * 3
-    return _units_ok(kin, n + 1, b[0], b[1]) and _units_ok(kin, n + 2, b[2], b[3])
+_ROWS = {}  # (geometry, the default foot's r, qz) -> per box shape its tries: see _region
 
 
 def _bounds(kin, r0, r1, q0, q1):
-    """(femur angle low, high, knee angle low, high) over the box, or None if it leaves the
-    reach: geometry only (link lengths), no calibration."""
+    """(femur angle low, high, knee angle low, high) over the box [r0, r1] x [q0, q1] of
+    (r, qz), or None if some point of it is out of reach: link lengths only, no calibration."""
     if r0 < 0.5 or r1 <= r0 or q1 <= q0:
         return None
     qmin = 0.0 if q0 <= 0.0 <= q1 else min(q0 * q0, q1 * q1)
@@ -130,6 +116,21 @@ def _bounds(kin, r0, r1, q0, q1):
     return alo + b_far, ahi + b_near, k_far, k_near
 
 
+def _try(kin, rh, qh, hz, shape, k):
+    """One box to try: ((a0, a1, z0, z1), its _bounds) or None when it leaves the reach."""
+    r0, r1 = rh - k * shape[0], rh + k * shape[1]
+    q0, q1 = qh - k * shape[2], qh + k * shape[3]
+    b = _bounds(kin, r0, r1, q0, q1)
+    if b is None:
+        return None
+    return (r0 + kin.l1, r1 + kin.l1, hz + q0, hz + q1), b
+
+
+def _fits(kin, n, b):
+    """The femur and tibia of leg servo index n stay inside their limits over bounds b."""
+    return _units_ok(kin, n + 1, b[0], b[1]) and _units_ok(kin, n + 2, b[2], b[3])
+
+
 def _region(kin, leg, foot):
     cone = _cone(kin, leg)
     if cone is None:
@@ -137,13 +138,23 @@ def _region(kin, leg, foot):
     hx, hy, hz, l1 = kin.hx[leg], kin.hy[leg], kin.hz[leg], kin.l1
     rh = sqrt((foot[0] - hx) ** 2 + (foot[1] - hy) ** 2) - l1
     qh = foot[2] - hz
+    # The tries and their angle bounds depend on the geometry only: a calibration change
+    # reuses them and redoes only the limit checks (~40% of building the regions).
+    key = (l1, kin.l2, kin.l3, kin._far2, hz, rh, qh)
+    rows = _ROWS.get(key)
+    if rows is None:
+        if len(_ROWS) >= 8:
+            _ROWS.clear()
+        rows = _ROWS[key] = [[] for _ in BOXES]
     boxes = []
-    for shape in BOXES:
-        for k in _SHRINK:
-            r0, r1 = rh - k * shape[0], rh + k * shape[1]
-            q0, q1 = qh - k * shape[2], qh + k * shape[3]
-            if fits(kin, leg, r0, r1, q0, q1):
-                boxes.append((r0 + l1, r1 + l1, hz + q0, hz + q1))
+    for s in range(len(BOXES)):
+        row = rows[s]
+        for i in range(len(_SHRINK)):
+            if i == len(row):  # tried in order, so the row grows only as far as it is needed
+                row.append(_try(kin, rh, qh, hz, BOXES[s], _SHRINK[i]))
+            t = row[i]
+            if t is not None and _fits(kin, leg * 3, t[1]):
+                boxes.append(t[0])
                 break
     if not boxes:
         return None
