@@ -49,6 +49,16 @@ class LegKinematics:
         """Recompute the constants after the config (geometry or calibration) changed."""
         cfg = self.cfg
         self.version += 1  # lets callers tell that their checked foot paths are stale
+        if self.version == 1:  # the lists are made once and refilled in place
+            self.hx, self.hy, self.hz, self.yaw = [0.0] * 4, [0.0] * 4, [0.0] * 4, [0.0] * 4
+            self.cut, self.cut_hi = [0.0] * 4, [0.0] * 4
+            self.gain, self.offset = [0.0] * 12, [0.0] * 12
+            self._g64, self._o64, self._o64i = [0.0] * 12, [0.0] * 12, [0] * 12
+            self.lo, self.hi = [0] * 12, [0] * 12
+            self.ang = [0.0, 0.0, 0.0]
+            self._scratch = [0] * 12  # check_point's servo values, never read
+            self._horiz = [[None] * 11 for _ in range(4)]
+            self._vert = [[None] * 3 for _ in range(4)]
         l1, l2, l3 = cfg.l1, cfg.l2, cfg.l3
         self.l1, self.l2, self.l3 = l1, l2, l3
         reach = l2 + l3 - cfg.max_reach_margin
@@ -58,29 +68,27 @@ class LegKinematics:
         self._k_femur_den2 = 4 * l2 * l2
         self._k_tibia = l2 * l2 + l3 * l3
         self._inv_tibia_den = 1 / (2 * l2 * l3)
-        self.hx = [h[0] for h in cfg.hips]
-        self.hy = [h[1] for h in cfg.hips]
-        self.hz = [h[2] for h in cfg.hips]
-        self.yaw = [d * _RAD for d in cfg.hip_yaw_deg]
+        for leg in range(4):
+            h = cfg.hips[leg]
+            self.hx[leg], self.hy[leg], self.hz[leg] = h[0], h[1], h[2]
+            y = cfg.hip_yaw_deg[leg] * _RAD
+            self.yaw[leg] = y
+            c = y - pi
+            self.cut[leg] = c
+            self.cut_hi[leg] = c + _TWO_PI
+            self._horiz[leg][0] = self._horiz[leg][1] = None  # both None: every part is redone
+            self._vert[leg][0] = None
         # units = angle * gain + offset (offset includes +0.5 so int() rounds).
-        self.gain = []
-        self.offset = []
-        self.cut = [y - pi for y in self.yaw]
-        self.cut_hi = [c + _TWO_PI for c in self.cut]
         for n in range(12):
             g = cfg.directions[n] * (180 / pi) * (1023 / 300)
             a0 = cfg.calib_angles_deg[n % 3] * _RAD
             if n % 3 == 0:
                 a0 += self.yaw[n // 3]  # self.ang[0] is the absolute coxa direction
-            self.gain.append(g)
-            self.offset.append(cfg.centres[n] - g * a0 + 0.5)
+            self.gain[n] = g
+            self.offset[n] = cfg.centres[n] - g * a0 + 0.5
+            self.lo[n] = cfg.limits_min[n]
+            self.hi[n] = cfg.limits_max[n]
         self._build_knee_tables()
-        self.ang = [0.0, 0.0, 0.0]
-        self._scratch = [0] * 12  # check_point's servo values, never read
-        self._horiz = [[None] * 11 for _ in range(4)]
-        self._vert = [[None] * 3 for _ in range(4)]
-        self.lo = list(cfg.limits_min)
-        self.hi = list(cfg.limits_max)
         self.region = regions(self, cfg.default_feet)  # (gait.check_segment's shortcut)
 
     def _build_knee_tables(self):
@@ -102,9 +110,11 @@ class LegKinematics:
         self._knee = _tables[2]
         # Servo value x 64, plus the 32 that makes ">> 6" round: femur = atan2(...) * _g64
         # + _o64 + direction * beta; tibia = _o64i + direction * knee.
-        self._g64 = [v * _FIX for v in self.gain]
-        self._o64 = [(v - 0.5) * _FIX + 32 for v in self.offset]
-        self._o64i = [int(v) for v in self._o64]
+        for n in range(12):
+            self._g64[n] = self.gain[n] * _FIX
+            v = (self.offset[n] - 0.5) * _FIX + 32
+            self._o64[n] = v
+            self._o64i[n] = int(v)
 
     def _knee_arrays(self, span):
         # 16-bit entries (angles in [0, pi] are 0..39300), filled in place: no 4 KB list first.
