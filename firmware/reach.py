@@ -65,12 +65,7 @@ def regions(kin, home):
         return None
     out = []
     for leg in range(4):
-        g = _region(kin, leg, home[leg])
-        for o in out:  # a symmetric robot's legs have the same boxes: kept once
-            if g is not None and o is not None and o[13] == g[13]:
-                g = g[:13] + (o[13],)
-                break
-        out.append(g)
+        out.append(_region(kin, leg, home[leg], out))
     return out
 
 
@@ -131,7 +126,8 @@ def _fits(kin, n, b):
     return _units_ok(kin, n + 1, b[0], b[1]) and _units_ok(kin, n + 2, b[2], b[3])
 
 
-def _region(kin, leg, foot):
+def _region(kin, leg, foot, done):
+    """Leg's region; boxes equal to those of a region in done are shared (a symmetric robot)."""
     cone = _cone(kin, leg)
     if cone is None:
         return None
@@ -158,12 +154,21 @@ def _region(kin, leg, foot):
                 break
     if not boxes:
         return None
-    amax = max(b[1] for b in boxes)
+    amax = boxes[0][1]
+    for b in boxes:
+        if b[1] > amax:
+            amax = b[1]
     slack = 0.71 * amax * S + _E * _U  # an integer point and unit vector's rounding, bounded
     lo, hi = cone
     mid = (lo + hi) / 2
-    box = tuple((z0, z1, int(c * S * _U + slack) + 1, int((a * S - _E) ** 2))
-                for c, a, z0, z1 in boxes)
+    for i in range(len(boxes)):
+        c, a, z0, z1 = boxes[i]
+        boxes[i] = (z0, z1, int(c * S * _U + slack) + 1, int((a * S - _E) ** 2))
+    box = tuple(boxes)
+    for o in done:
+        if o is not None and o[13] == box:
+            box = o[13]
+            break
     edge = amax + 1.0
     return (hx - edge, hx + edge, hy - edge, hy + edge, _int(hx * S), _int(hy * S),
             _int(_U * cos(lo)), _int(_U * sin(lo)), _int(_U * cos(hi)), _int(_U * sin(hi)),
