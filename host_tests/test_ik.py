@@ -165,3 +165,34 @@ def test_solve_units_match_the_float_angles_rounded(kin, leg):
         same += got == exact
         total += 1
     assert total > 3000 and same / total > 0.98  # the rest sit within 0.02 unit of a .5
+
+
+def _solutions(kin):
+    out, got = [0] * 12, []
+    for leg in range(N_LEGS):
+        for p in workspace_grid(kin.cfg, leg, step=2.0):
+            got.append((kin.solve(leg, *p, out), tuple(out)))
+    return got, kin.region
+
+
+def test_refresh_after_a_change_solves_as_a_kinematics_built_for_it():
+    """refresh() reuses what does not depend on the change (the knee tables across a
+    calibration change, the reach boxes): the result is that of a fresh LegKinematics."""
+    cfg = RobotConfig()
+    kin = ik.LegKinematics(cfg)
+    beta = kin._beta
+    for n in range(12):
+        cfg.centres[n] += 7 if n % 2 else -5
+        cfg.limits_min[n] += 3
+    kin.refresh()
+    assert kin._beta is beta  # a calibration change does not rebuild the knee tables
+    cfg.l3 += 0.5  # a geometry change does
+    kin.refresh()
+    assert kin._beta is not beta
+    fresh_cfg = RobotConfig()
+    fresh_cfg.centres, fresh_cfg.limits_min, fresh_cfg.l3 = list(cfg.centres), list(cfg.limits_min), cfg.l3
+    assert _solutions(kin) == _solutions(ik.LegKinematics(fresh_cfg))
+    cfg.l3 -= 0.5
+    kin.refresh()
+    fresh_cfg.l3 = cfg.l3
+    assert _solutions(kin) == _solutions(ik.LegKinematics(fresh_cfg))
