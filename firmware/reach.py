@@ -65,12 +65,7 @@ def regions(kin, home):
         return None
     out = []
     for leg in range(4):
-        g = _region(kin, leg, home[leg])
-        for o in out:  # a symmetric robot's legs have the same boxes: kept once
-            if g is not None and o is not None and o[13] == g[13]:
-                g = g[:13] + (o[13],)
-                break
-        out.append(g)
+        out.append(_region(kin, leg, home[leg], out))
     return out
 
 
@@ -95,47 +90,85 @@ def _units_ok(kin, n, a, b):
     return min(u, v) >= kin.lo[n] + _UNITS and max(u, v) <= kin.hi[n] - _UNITS
 
 
-def fits(kin, leg, r0, r1, q0, q1):
-    """Every (r, qz) of the box [r0, r1] x [q0, q1] is within reach and the joints' limits."""
+_ROWS = {}  # (geometry, the default foot's r, qz) -> per box shape its tries: see _region
+
+
+def _bounds(kin, r0, r1, q0, q1):
+    """(femur angle low, high, knee angle low, high) over the box [r0, r1] x [q0, q1] of
+    (r, qz), or None if some point of it is out of reach: link lengths only, no calibration."""
     if r0 < 0.5 or r1 <= r0 or q1 <= q0:
-        return False
+        return None
     qmin = 0.0 if q0 <= 0.0 <= q1 else min(q0 * q0, q1 * q1)
     c2min, c2max = r0 * r0 + qmin, r1 * r1 + max(q0 * q0, q1 * q1)
     if c2min < kin._near2 + _C2 or c2max > kin._far2 - _C2:
-        return False
+        return None
     alo = ahi = atan2(q0, r0)  # atan2 is monotone in r and in qz (r > 0): corners bound it
     for r, q in ((r0, q1), (r1, q0), (r1, q1)):
         t = atan2(q, r)
         alo, ahi = min(alo, t), max(ahi, t)
     b_far, k_far = kin._inner_angles(c2max)  # both angles fall as c^2 grows
     b_near, k_near = kin._inner_angles(c2min)
-    n = leg * 3
-    return _units_ok(kin, n + 1, alo + b_far, ahi + b_near) and _units_ok(kin, n + 2, k_far, k_near)
+    return alo + b_far, ahi + b_near, k_far, k_near
 
 
-def _region(kin, leg, foot):
+def _try(kin, rh, qh, hz, shape, k):
+    """One box to try: ((a0, a1, z0, z1), its _bounds) or None when it leaves the reach."""
+    r0, r1 = rh - k * shape[0], rh + k * shape[1]
+    q0, q1 = qh - k * shape[2], qh + k * shape[3]
+    b = _bounds(kin, r0, r1, q0, q1)
+    if b is None:
+        return None
+    return (r0 + kin.l1, r1 + kin.l1, hz + q0, hz + q1), b
+
+
+def _fits(kin, n, b):
+    """The femur and tibia of leg servo index n stay inside their limits over bounds b."""
+    return _units_ok(kin, n + 1, b[0], b[1]) and _units_ok(kin, n + 2, b[2], b[3])
+
+
+def _region(kin, leg, foot, done):
+    """Leg's region; boxes equal to those of a region in done are shared (a symmetric robot)."""
     cone = _cone(kin, leg)
     if cone is None:
         return None
     hx, hy, hz, l1 = kin.hx[leg], kin.hy[leg], kin.hz[leg], kin.l1
     rh = sqrt((foot[0] - hx) ** 2 + (foot[1] - hy) ** 2) - l1
     qh = foot[2] - hz
+    # The tries and their angle bounds depend on the geometry only: a calibration change
+    # reuses them and redoes only the limit checks (~40% of building the regions).
+    key = (l1, kin.l2, kin.l3, kin._far2, hz, rh, qh)
+    rows = _ROWS.get(key)
+    if rows is None:
+        if len(_ROWS) >= 8:
+            _ROWS.clear()
+        rows = _ROWS[key] = [[] for _ in BOXES]
     boxes = []
-    for shape in BOXES:
-        for k in _SHRINK:
-            r0, r1 = rh - k * shape[0], rh + k * shape[1]
-            q0, q1 = qh - k * shape[2], qh + k * shape[3]
-            if fits(kin, leg, r0, r1, q0, q1):
-                boxes.append((r0 + l1, r1 + l1, hz + q0, hz + q1))
+    for s in range(len(BOXES)):
+        row = rows[s]
+        for i in range(len(_SHRINK)):
+            if i == len(row):  # tried in order, so the row grows only as far as it is needed
+                row.append(_try(kin, rh, qh, hz, BOXES[s], _SHRINK[i]))
+            t = row[i]
+            if t is not None and _fits(kin, leg * 3, t[1]):
+                boxes.append(t[0])
                 break
     if not boxes:
         return None
-    amax = max(b[1] for b in boxes)
+    amax = boxes[0][1]
+    for b in boxes:
+        if b[1] > amax:
+            amax = b[1]
     slack = 0.71 * amax * S + _E * _U  # an integer point and unit vector's rounding, bounded
     lo, hi = cone
     mid = (lo + hi) / 2
-    box = tuple((z0, z1, int(c * S * _U + slack) + 1, int((a * S - _E) ** 2))
-                for c, a, z0, z1 in boxes)
+    for i in range(len(boxes)):
+        c, a, z0, z1 = boxes[i]
+        boxes[i] = (z0, z1, int(c * S * _U + slack) + 1, int((a * S - _E) ** 2))
+    box = tuple(boxes)
+    for o in done:
+        if o is not None and o[13] == box:
+            box = o[13]
+            break
     edge = amax + 1.0
     return (hx - edge, hx + edge, hy - edge, hy + edge, _int(hx * S), _int(hy * S),
             _int(_U * cos(lo)), _int(_U * sin(lo)), _int(_U * cos(hi)), _int(_U * sin(hi)),
