@@ -40,7 +40,8 @@ def test_main_py_on_the_board_model_meters_ticks_seconds_and_commands():
     sessions = [("stand", bench_sessions.SESSIONS["stand"])]
     r, = ram_runs.garbage(25, {}, sessions, bench_ram.SESSIONS_MS, bench_sessions.BIAS_LSB)
     assert r["ticks"] == 50 and r["refused"] == []
-    # standing ticks allocate the same every tick: the worst second is 25 of them
-    assert r["worst_tick"] == r["mean"] > 0 and r["worst_second"] == 25 * r["worst_tick"]
+    # a standing tick allocates nothing (it resends its sealed frame); the meter does count the
+    # command's heap
+    assert r["worst_tick"] == r["mean"] == 0 and r["worst_second"] == 0
     assert [c[0] for c in r["commands"]] == ["status"] and r["commands"][0][1] > 0
     assert bench_tick.problems(r) == []

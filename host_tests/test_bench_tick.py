@@ -36,7 +36,8 @@ def test_the_sessions_meter_counts_every_tick_and_the_worst_second_on_the_vm():
         pytest.fail(mpvm.SETUP_HINT)
     r = bench_tick.measure("stand", 25)
     assert r["ticks"] == 50 and r["errors"] == 0 and r["refused"] == []
-    # a standing tick allocates the same every tick: the worst second is 25 of them
-    assert r["worst_tick"] == r["mean"] > 0 and r["worst_second"] == 25 * r["worst_tick"]
+    # a standing tick allocates nothing (it resends its sealed frame); the meter does count the
+    # command's heap
+    assert r["worst_tick"] == r["mean"] == 0 and r["worst_second"] == 0
     assert [c[0] for c in r["commands"]] == ["status"] and r["commands"][0][1] > 0
     assert bench_tick.problems(r) == []
