@@ -14,8 +14,8 @@ from phone import Phone
 from robot_config import RobotConfig
 
 
-GC_RESERVE = 12288  # bytes: collect early when less is free (a tick allocates 32 B, a tick's plan
-                    # up to ~6 KB; a command or a walk-end trim more, collecting as it goes)
+GC_RESERVE = 12288  # bytes: collect early when less is free (a tick allocates nothing, a plan
+                    # up to ~9 KB, a command up to ~15 KB, collecting as it goes)
 BT_BUDGET_US = 2000  # Bluetooth bytes written per main-loop pass: a tick waits at most this long
 
 
