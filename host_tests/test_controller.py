@@ -1,8 +1,10 @@
 """Motion controller + phone layer on a fake clock and bus: phone errors and keys, pin order, deadman, overruns, tick faults, fuzz."""
 import copy
+import os
 import random
 import re
 import struct
+import tempfile
 
 import pytest
 from hypothesis import HealthCheck, given, note, settings, strategies as st
@@ -87,7 +89,9 @@ class Robot:
         self.bus = bus if bus is not None else FakeBus()
         self.out = []
         self.ctl = controller.Controller(self.cfg, self.bus, self.out.append, lambda: self.now)
-        self.phone = phone.Phone(self.ctl, self.out.append)
+        # commands that save (battery, servo delay, save) write here, never into the checkout
+        self.phone = phone.Phone(self.ctl, self.out.append,
+                                 os.path.join(tempfile.mkdtemp(), "calib.json"))
         if stand:
             assert self.phone.command("torque", ("on",)) == "ok torque on, standing up"
             self.tick(standup_ticks())
