@@ -93,11 +93,13 @@ class Bus:
             self.de.value(0)  # a stuck driver would silence the whole bus
 
     def drain(self):
-        # readinto(buf) waits timeout_char (2 ms) after the last byte unless buf is just what is there
+        # readinto without the count waits timeout_char (2 ms) after the last byte: always pass it
         u, rx = self.uart, self.rx
         k = u.any()
         while k:
-            if not u.readinto(self._rxmv[:k if k < len(rx) else len(rx)]):
+            if k > len(rx):
+                k = len(rx)
+            if not u.readinto(self._rxmv[:k], k):
                 break
             k = u.any()
 
@@ -142,7 +144,7 @@ class Bus:
             if k:
                 if k > len(rx) - got:
                     k = len(rx) - got
-                got += u.readinto(self._rxmv[got:got + k]) or 0
+                got += u.readinto(self._rxmv[got:got + k], k) or 0
                 if got - _echo_end(rx, got, self._req, 8) >= want:
                     return
 
@@ -190,7 +192,7 @@ class Bus:
             if k != self._head_n:  # (a new slice allocates: the tick's replies are all one length)
                 self._head = self._rxmv[:k]
                 self._head_n = k
-            got = u.readinto(self._head) or 0
+            got = u.readinto(self._head, k) or 0
         skip = _echo_end(rx, got, self._req, 8)
         res = parse_status(rx, got, sid, self.params, skip)
         c = res[0]
@@ -214,7 +216,7 @@ class Bus:
                 continue
             if k > len(rx) - got:
                 k = len(rx) - got
-            r = u.readinto(self._rxmv[got:got + k])
+            r = u.readinto(self._rxmv[got:got + k], k)
             if not r:
                 continue
             got += r

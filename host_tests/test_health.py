@@ -297,8 +297,8 @@ class _Uart:
     def any(self):
         return len(self.rx)
 
-    def readinto(self, buf):
-        n = min(len(buf), len(self.rx))
+    def readinto(self, buf, n=-1):
+        n = min(len(buf), len(self.rx), n if n >= 0 else len(buf))
         buf[:n] = self.rx[:n]
         self.rx = self.rx[n:]
         return n

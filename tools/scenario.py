@@ -58,7 +58,7 @@ class RecordingUART:
     def any(self):
         return 0
 
-    def readinto(self, buf):
+    def readinto(self, buf, n=-1):
         return None
 
 
@@ -86,10 +86,12 @@ class ServoUART(RecordingUART):
     def any(self):
         return len(self.reply) - self.pos
 
-    def readinto(self, buf):
+    def readinto(self, buf, n=-1):
         k = len(self.reply) - self.pos
         if k > len(buf):
             k = len(buf)
+        if 0 <= n < k:
+            k = n
         for i in range(k):
             buf[i] = self.reply[self.pos + i]
         self.pos += k
