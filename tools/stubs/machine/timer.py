@@ -20,20 +20,13 @@ class Timer:
 
     def __init__(self, id=-1, mode=_PERIODIC, freq=None, period=None, callback=None, **kw):
         self.id = id
-        self.mode = mode
-        self.freq = freq
-        self.period = period
-        self.callback = callback
-        self.running = False
         self.fired = 0
-        self.pending = 0   # due periods not run yet (board mode)
         self.dropped = 0   # due periods lost to a full scheduler queue
-        self.due_us = None
         self.late_us = []  # board mode: how late each run started after its period fell due
-        self._due_at = []
         Timer.instances[id] = self
-        if callback is not None or freq is not None or period is not None:
-            self.init(mode=mode, freq=freq, period=period, callback=callback)
+        self.init(mode=mode, freq=freq, period=period, callback=callback)  # pending, due times
+        if callback is None and freq is None and period is None:
+            self.running = False  # made, not started (as machine.Timer() on the board)
 
     def init(self, mode=_PERIODIC, freq=None, period=None, callback=None, **kw):
         self.mode = mode
@@ -41,7 +34,7 @@ class Timer:
         self.period = period
         self.callback = callback
         self.running = True
-        self.pending = 0
+        self.pending = 0   # due periods not run yet (board mode)
         self._due_at = []
         self.due_us = CLOCK.now_us + self.period_us()
 
